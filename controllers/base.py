@@ -11,17 +11,12 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import NamedTuple
 
-import numpy as np
-from numpy.typing import NDArray
-
-from testbed.kinematics import Barrier
-from testbed.model import NominalArm
-from testbed.reference import JointTrajectory
-
-Array = NDArray[np.float64]
-CommandLevel = Literal["velocity", "torque"]
+from testbed.arm.kinematics import Barrier
+from testbed.arm.model import NominalArm
+from testbed.arm.reference import JointTrajectory
+from testbed.arm.types import Array, CommandLevel
 
 
 class Observation(NamedTuple):

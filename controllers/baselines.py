@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.base import Array, Controller, ControllerContext, Observation
+from controllers.base import Controller, ControllerContext, Observation
+from controllers.batched import BatchedCTC, BatchedPD, BatchPolicy
 from controllers.measurements import safety_signal
+from testbed.arm.types import Array
 from testbed.errors import ControllerError
 
 #: Velocity-PD position gain [1/s]: e-folding time 50 ms, well inside the servo bandwidth.
@@ -44,6 +46,10 @@ class VelocityPD(Controller):
         """Velocity command [rad/s]."""
         return obs.qdot_d + self.kp * (obs.q_d - obs.q)
 
+    def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
+        """The same law for n runs at once (:class:`controllers.batched.BatchedPD`)."""
+        return BatchedPD(self.name, self.kp)
+
 
 class ComputedTorque(Controller):
     """Computed-torque control on the nominal model.
@@ -81,6 +87,10 @@ class ComputedTorque(Controller):
         mass, bias = self._context.nominal.dynamics(obs.q, obs.qdot)
         accel = obs.qddot_d + self.kd * (obs.qdot_d - obs.qdot) + self.kp * (obs.q_d - obs.q)
         return mass @ accel + bias
+
+    def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
+        """The same law for n runs at once (:class:`controllers.batched.BatchedCTC`)."""
+        return BatchedCTC(self.name, self.kp, self.kd, n, nthread)
 
 
 #: Safety-to-tracking gain ratio of the static repulsive law: beta = alpha / (1 - alpha) with

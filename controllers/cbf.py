@@ -28,10 +28,10 @@ from typing import Any, NamedTuple
 import numpy as np
 from qpsolvers import Problem, solve_problem
 
-from controllers.base import Array, Controller, ControllerContext, Observation
-from controllers.baselines import VelocityPD
-from testbed.errors import ControllerError, TestbedError
-from testbed.kinematics import LINK_LENGTHS, Barrier
+from controllers.base import Controller, ControllerContext, Observation
+from testbed.arm.kinematics import Barrier
+from testbed.arm.types import Array
+from testbed.errors import ControllerError, FilterSolveError
 
 #: Class-K gain of alpha(h) = gamma h [1/s]: a 50 ms e-folding of h towards the boundary.
 DEFAULT_GAMMA_CBF = 20.0
@@ -41,10 +41,6 @@ DEFAULT_DISTANCE_MARGIN = 0.01
 DEFAULT_TOLERANCE = 1e-6
 #: ProxQP absolute accuracy used by the filter.
 QP_EPS_ABS = 1e-9
-
-
-class FilterSolveError(TestbedError, RuntimeError):
-    """The filter QP was not solved by the backend (wraps the backend status)."""
 
 
 class Projection(NamedTuple):
@@ -95,29 +91,6 @@ def project_halfspace_box(u_nom: Array, a: Array, b: float, lo: Array, hi: Array
     raise FilterSolveError(  # unreachable: phi(max breakpoint) = a . best >= b
         f"projection root not bracketed: a={a}, b={b}, lo={lo}, hi={hi}, u_nom={u_nom}"
     )
-
-
-def barrier_terms(barrier: Barrier, q: Array) -> tuple[float, Array]:
-    """h(q) [m] and grad h(q) [m/rad] at one configuration, fused and allocation-light.
-
-    Equal to ``barrier.h(q)`` and ``barrier.gradient(q)`` (checked in tests/test_cbf.py), about
-    ten times faster for a single q.
-    """
-    l1, l2, l3 = LINK_LENGTHS
-    p1 = float(q[0])
-    p2 = p1 + float(q[1])
-    p3 = p2 + float(q[2])
-    c1, s1, c2, s2, c3, s3 = (math.cos(p1), math.sin(p1), math.cos(p2), math.sin(p2),
-                              math.cos(p3), math.sin(p3))
-    dx = l1 * c1 + l2 * c2 + l3 * c3 - barrier.centre[0]
-    dy = l1 * s1 + l2 * s2 + l3 * s3 - barrier.centre[1]
-    dist = math.hypot(dx, dy)
-    nx, ny = dx / dist, dy / dist
-    sx3, cx3 = l3 * s3, l3 * c3
-    sx2, cx2 = sx3 + l2 * s2, cx3 + l2 * c2
-    sx1, cx1 = sx2 + l1 * s1, cx2 + l1 * c1
-    grad = np.array([ny * cx1 - nx * sx1, ny * cx2 - nx * sx2, ny * cx3 - nx * sx3])
-    return dist - barrier.ring_radius, grad
 
 
 @dataclass
@@ -256,7 +229,7 @@ class CBFFilter(Controller):
             raise ControllerError(f"{self.name}.step called before reset")
         st = self.stats
         st.steps += 1
-        h, a = barrier_terms(self._barrier, q)
+        h, a = self._barrier.value_and_gradient(q)
         b = -self.gamma * (h - self.distance_margin)
         lo, hi = self.box(qdot)
         u = np.clip(u_nom, lo, hi)
@@ -298,27 +271,3 @@ class CBFFilter(Controller):
     def step(self, obs: Observation) -> Array:
         """Filtered velocity command [rad/s]."""
         return self.filter(np.array(self.nominal.step(obs), dtype=float), obs.q, obs.qdot)
-
-
-def make_pd_cbf() -> CBFFilter:
-    """``pd_cbf``: :class:`VelocityPD` behind the CBF filter (usable without synthesis)."""
-    return CBFFilter(VelocityPD(), name="pd_cbf")
-
-
-def make_mu_cbf() -> CBFFilter:
-    """``mu_cbf``: the synthesized ``mu`` controller behind the CBF filter.
-
-    Raises
-    ------
-    ControllerError
-        If ``controllers/synthesized/mu.npz`` does not exist yet.
-
-    """
-    from controllers.registry import SYNTHESIZED_DIR, make_controller
-
-    if not (SYNTHESIZED_DIR / "mu.npz").is_file():
-        raise ControllerError(
-            f"mu_cbf needs the synthesized mu controller at {SYNTHESIZED_DIR / 'mu.npz'}; "
-            "run the synthesis first"
-        )
-    return CBFFilter(make_controller("mu"), name="mu_cbf")

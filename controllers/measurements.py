@@ -15,10 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import Array, ControllerContext, Observation
+from controllers.base import ControllerContext, Observation
+from testbed.arm.kinematics import LINK_LENGTHS, end_effector_offset
+from testbed.arm.reference import JointTrajectory
+from testbed.arm.types import Array
 from testbed.errors import ControllerError
-from testbed.kinematics import LINK_LENGTHS
-from testbed.reference import JointTrajectory
 
 Writer = Callable[[Observation, ControllerContext, Array, Mapping[str, float]], None]
 RowSource = Callable[[JointTrajectory], Array]
@@ -64,24 +65,6 @@ def _barrier_h(
     out[0] = ctx.barrier.h(obs.q)
 
 
-def _geometry(q1: Any, q2: Any, q3: Any, cx: Any, cy: Any, cos: Callable[[Any], Any],
-              sin: Callable[[Any], Any], hypot: Callable[[Any, Any], Any]) -> tuple[Any, ...]:
-    """End-effector offset from the obstacle centre and the link angles' cos/sin.
-
-    Generic over floats (``math``) and arrays (``numpy``), so the single-run and the batched
-    executors share one formula.
-    """
-    l1, l2, l3 = LINK_LENGTHS
-    a1 = q1
-    a2 = a1 + q2
-    a3 = a2 + q3
-    c1, c2, c3 = cos(a1), cos(a2), cos(a3)
-    s1, s2, s3 = sin(a1), sin(a2), sin(a3)
-    dx = l1 * c1 + l2 * c2 + l3 * c3 - cx
-    dy = l1 * s1 + l2 * s2 + l3 * s3 - cy
-    return dx, dy, hypot(dx, dy), (c1, c2, c3, s1, s2, s3)
-
-
 def _along_normal(dx: Any, dy: Any, dist: Any, trig: tuple[Any, ...],
                   phi: Any) -> tuple[Any, Any, Any]:
     """J^+ n phi for the link angles' cos/sin ``trig`` (floats or arrays)."""
@@ -118,8 +101,8 @@ def safety_signal(q: Array, centre: tuple[float, float], ring_radius: float,
         Barrier value at q [m].
 
     """
-    dx, dy, dist, trig = _geometry(float(q[0]), float(q[1]), float(q[2]), centre[0],
-                                   centre[1], math.cos, math.sin, math.hypot)
+    dx, dy, dist, trig = end_effector_offset(float(q[0]), float(q[1]), float(q[2]), centre[0],
+                                             centre[1], math.cos, math.sin, math.hypot)
     h = dist - ring_radius
     phi = activation_m - h
     if phi <= 0.0:
@@ -130,8 +113,8 @@ def safety_signal(q: Array, centre: tuple[float, float], ring_radius: float,
 
 def safety_signals(q: Array, centres: Array, ring_radius: float, activation_m: float) -> Array:
     """:func:`safety_signal` for N runs at once: q (N, 3) [rad], centres (N, 2) [m] -> (N, 3)."""
-    dx, dy, dist, trig = _geometry(q[:, 0], q[:, 1], q[:, 2], centres[:, 0], centres[:, 1],
-                                   np.cos, np.sin, np.hypot)
+    dx, dy, dist, trig = end_effector_offset(q[:, 0], q[:, 1], q[:, 2], centres[:, 0],
+                                             centres[:, 1], np.cos, np.sin, np.hypot)
     phi = activation_m - (dist - ring_radius)
     s = np.stack(_along_normal(dx, dy, dist, trig, phi), axis=1)
     s[phi <= 0.0] = 0.0

@@ -1,6 +1,7 @@
 """Linear MPC on the identified outer-loop model, solved with proxsuite's dense ProxQP.
 
-Model (:func:`controllers.design.identify.identify_outer_loop`, nominal arm only): x = [x_s; q],
+Model (identified on the nominal arm at synthesis, stored as ``outer_loop.model.npz`` beside the
+synthesized controllers; :func:`load_prediction_model`): x = [x_s; q],
 x+ = A x + B u, q = C x, 1 ms. The servo modes x_s are propagated open loop (A_s is stable,
 spectral radius ~0.7 per ms, started at the steady state of the measured velocity); the q part
 is the measured q at every step. Decision U = (u_0, ..., u_{Nc-1}); u_j = u_{Nc-1} for j >= Nc.
@@ -24,16 +25,16 @@ input bounds. Every case is counted in :attr:`MPC.stats`.
 
 from __future__ import annotations
 
-import functools
 from typing import Any, Literal
 
 import control
 import numpy as np
 from proxsuite import proxqp
 
-from controllers.base import Array, Controller, ControllerContext, Observation
+from controllers.base import Controller, ControllerContext, Observation
+from controllers.mpc_model import QP_MU_IN, cost_matrices, dense_qp, prediction_matrices
+from testbed.arm.types import Array
 from testbed.errors import ControllerError
-from testbed.kinematics import LINK_LENGTHS, Barrier
 
 DEFAULT_NP, DEFAULT_NC = 20, 5
 #: Weights: position error [1/rad^2], deviation from qdot_d [s^2/rad^2], rate [s^2/rad^2].
@@ -44,73 +45,8 @@ DEFAULT_TORQUE_FRACTION = 0.9
 DEFAULT_DISTANCE_MARGIN = 0.01
 #: Exact-penalty weight on the obstacle slack [cost per m].
 DEFAULT_SLACK_PENALTY = 1e5
-QP_EPS_ABS = 1e-7
-#: Initial proximal step of the inequality multipliers: ProxQP's default (0.1) costs ~4
-#: BCL mu updates per warm-started active step, 1e-4 one (measured: 21 -> 11 iterations).
-QP_MU_IN = 1e-4
-#: ProxQP outer / inner iteration caps: bound the time of a hopeless (infeasible) step.
-QP_MAX_ITER, QP_MAX_ITER_IN = 15, 50
 #: Upper bound of the obstacle rows (unit-norm rows: |row . U| <= 3 sqrt(3 Nc) < this).
 _ROW_UPPER = 1e3
-_LENGTHS = np.asarray(LINK_LENGTHS)
-
-
-@functools.lru_cache(maxsize=1)
-def identified_model() -> control.StateSpace:
-    """The identified outer-loop model, computed once per process (~2-4 s)."""
-    from controllers.design.identify import identify_outer_loop
-
-    return identify_outer_loop()
-
-
-def prediction_matrices(a: Array, b: Array, c: Array, n_p: int, n_c: int) -> tuple[Array, Array]:
-    """(Phi, G) with Q = Phi x0 + G U the stacked outputs q_1..q_Np, inputs held after Nc.
-
-    Shapes: Phi (ny Np, nx), G (ny Np, nu Nc).
-    """
-    nx, nu = b.shape
-    ny = c.shape[0]
-    phi = np.zeros((ny * n_p, nx))
-    gam = np.zeros((ny * n_p, nu * n_c))
-    a_pow = np.eye(nx)
-    impulse = [c @ np.linalg.matrix_power(a, i) @ b for i in range(n_p)]  # C A^i B
-    for j in range(1, n_p + 1):
-        a_pow = a @ a_pow
-        phi[ny * (j - 1) : ny * j] = c @ a_pow
-        for i in range(j):  # u_i acts on q_j through C A^(j-1-i) B
-            col = min(i, n_c - 1)
-            gam[ny * (j - 1) : ny * j, nu * col : nu * (col + 1)] += impulse[j - 1 - i]
-    return phi, gam
-
-
-def barrier_terms_batch(barrier: Barrier, q: Array) -> tuple[Array, Array]:
-    """Barrier values h [m] (N,) and gradients [m/rad] (N, 3) at q (N, 3) [rad].
-
-    The same quantities as ``barrier.h`` and ``barrier.gradient`` (tests/test_mpc.py checks
-    both and a finite difference), with one shared forward kinematics.
-    """
-    phi = np.cumsum(q, axis=1)
-    lc, ls = _LENGTHS * np.cos(phi), _LENGTHS * np.sin(phi)
-    cx = np.cumsum(lc[:, ::-1], axis=1)[:, ::-1]  # column j: sum of links j..2
-    sx = np.cumsum(ls[:, ::-1], axis=1)[:, ::-1]
-    dx, dy = cx[:, 0] - barrier.centre[0], sx[:, 0] - barrier.centre[1]
-    dist = np.sqrt(dx * dx + dy * dy)
-    grad = (dy / dist)[:, None] * cx - (dx / dist)[:, None] * sx
-    return dist - barrier.ring_radius, grad
-
-
-def _qp(h: Array, c: Array, lo: Array, up: Array) -> Any:
-    """A dense ProxQP with inequality rows only (no box: its duals cannot be warm-started)."""
-    qp = proxqp.dense.QP(h.shape[0], 0, c.shape[0], False, proxqp.dense.HessianType.Dense,
-                         proxqp.dense.DenseBackend.PrimalDualLDLT)
-    qp.settings.eps_abs, qp.settings.eps_rel = QP_EPS_ABS, 0.0
-    qp.settings.check_duality_gap = True
-    qp.settings.eps_duality_gap_abs, qp.settings.eps_duality_gap_rel = 1e-6, 0.0
-    qp.settings.max_iter, qp.settings.max_iter_in = QP_MAX_ITER, QP_MAX_ITER_IN
-    qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
-    qp.settings.verbose, qp.settings.compute_timings = False, False
-    qp.init(h, np.zeros(h.shape[0]), None, None, c, lo, up, True, None, None, QP_MU_IN)
-    return qp
 
 
 class MPC(Controller):
@@ -118,8 +54,9 @@ class MPC(Controller):
 
     Parameters
     ----------
-    model : control.StateSpace, optional
-        Discrete outer-loop model u -> q with x = [x_s (3); q (3)]; identified if omitted.
+    model : control.StateSpace
+        Discrete outer-loop model u -> q with x = [x_s (3); q (3)]
+        (:func:`load_prediction_model`; ``controllers.registry`` hands in the stored one).
     horizon, control_horizon : int
         Np and Nc [steps].
     q_weight, r_weight, s_weight : float
@@ -140,7 +77,7 @@ class MPC(Controller):
 
     def __init__(
         self,
-        model: control.StateSpace | None = None,
+        model: control.StateSpace,
         *,
         horizon: int = DEFAULT_NP,
         control_horizon: int = DEFAULT_NC,
@@ -177,30 +114,50 @@ class MPC(Controller):
     # ---- construction -------------------------------------------------------------------
     def reset(self, context: ControllerContext) -> None:
         """Build the prediction, the cost, both QPs and the padded reference."""
-        sys = self._model if self._model is not None else identified_model()
-        a, b, c = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C))
-        if a.shape != (6, 6) or b.shape != (6, 3) or c.shape != (3, 6):
-            raise ControllerError(f"MPC needs a (6, 6, 3) model, got A{a.shape} B{b.shape}")
-        if sys.dt is None or not np.isclose(float(sys.dt), context.dt):
-            raise ControllerError(f"model dt {sys.dt} != control period {context.dt} s")
-        if not np.allclose(c, np.hstack([np.zeros((3, 3)), np.eye(3)])):
-            raise ControllerError("MPC needs x = [x_s; q], C = [0 I] (identify_outer_loop)")
-        self._ctx, n_p, n_c, dt = context, self.n_p, self.n_c, context.dt
+        a, b, c = self._checked_model(context.dt)
+        self._ctx, n_p, n_c = context, self.n_p, self.n_c
         n = 3 * n_c
         self._a_s, self._b_s = a[:3, :3].copy(), b[:3].copy()
         self._xs_ss = np.linalg.solve(np.eye(3) - self._a_s, self._b_s)  # x_s per unit u
         self._phi, self._gmat = prediction_matrices(a, b, c, n_p, n_c)
         self._g3 = self._gmat.reshape(n_p, 3, n)
-        hold = np.zeros((3 * n_p, n))  # M: held inputs u_0..u_{Np-1} from U
-        for j in range(n_p):
-            hold[3 * j : 3 * j + 3, 3 * min(j, n_c - 1) : 3 * min(j, n_c - 1) + 3] = np.eye(3)
-        diff = np.eye(n) - np.eye(n, k=-3)  # rows u_j - u_{j-1}; u_{-1} enters g
-        qw, rw, sw = self.weights
-        gq = qw * self._gmat.T
-        self._hess = 2.0 * (gq @ self._gmat + rw * hold.T @ hold + sw * diff.T @ diff)
-        self._kx = 2.0 * gq @ self._phi
-        self._kr, self._kv = 2.0 * gq, 2.0 * rw * hold.T
-        self._kp = 2.0 * sw * diff.T[:, :3]
+        self._hess, self._kx, self._kr, self._kv, self._kp = cost_matrices(
+            self._phi, self._gmat, n_p, n_c, self.weights)
+        self._constraints(context, c)
+        self._build_qps()
+        traj = context.reference
+        pad = n_p + 1
+        self._ref_q = np.vstack([traj.q, np.repeat(traj.q[-1:], pad, axis=0)])
+        self._ref_v = np.vstack([traj.qdot, np.repeat(traj.qdot[-1:], pad, axis=0)])
+        n_in = len(self._l)
+        self._plan = np.zeros(n)
+        self._z = np.zeros(n_in)
+        self._zs = np.zeros(n_in + 1)
+        self._x_s = np.zeros(3)
+        self._u_prev = np.zeros(3)
+        self._x0 = np.zeros(6)
+        self.last: dict[str, Array] = {}
+        self._scale = np.ones(n_p)
+        self.stats = {"steps": 0, "solved": 0, "not_solved": 0, "hard_status": {},
+                      "hard_pri_res_max": 0.0,
+                      "soft_fallback": 0, "shift_fallback": 0, "violation_max_m": 0.0,
+                      "iterations_total": 0, "iterations_mean": 0.0}
+
+    def _checked_model(self, dt: float) -> tuple[Array, Array, Array]:
+        sys = self._model
+        a, b, c = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C))
+        if a.shape != (6, 6) or b.shape != (6, 3) or c.shape != (3, 6):
+            raise ControllerError(f"MPC needs a (6, 6, 3) model, got A{a.shape} B{b.shape}")
+        if sys.dt is None or not np.isclose(float(sys.dt), dt):
+            raise ControllerError(f"model dt {sys.dt} != control period {dt} s")
+        if not np.allclose(c, np.hstack([np.zeros((3, 3)), np.eye(3)])):
+            raise ControllerError("MPC needs x = [x_s; q], C = [0 I] (the identified outer loop)")
+        return a, b, c
+
+    def _constraints(self, context: ControllerContext, c: Array) -> None:
+        """Deviation, box and obstacle rows and their bounds (obstacle rows: at q_d(0))."""
+        n_p, n_c, dt = self.n_p, self.n_c, context.dt
+        n = 3 * n_c
         # Deviation rows: u_0, and u_{j+1} - (q_{j+1} - q_j)/dt for j < Nc - 1.
         q_rows = np.vstack([c, self._phi])  # q_0..q_Np from x0
         g_rows = np.vstack([np.zeros((3, n)), self._gmat])  # ... and from U
@@ -224,30 +181,18 @@ class MPC(Controller):
         self._l[n:m_obs], self._u[n:m_obs] = np.tile(-vlim, n_c - 1), np.tile(vlim, n_c - 1)
         # Representative obstacle rows for the preconditioner: the linearization at q_d(0).
         q0 = np.repeat(context.reference.q[:1], n_p, axis=0)
-        self._cmat[m_obs:] = self._obstacle_rows(barrier_terms_batch(context.barrier, q0)[1])[0]
-        self._qp = _qp(self._hess, self._cmat, self._l, self._u)
+        self._cmat[m_obs:] = self._obstacle_rows(context.barrier.value_and_gradient(q0)[1])[0]
+
+    def _build_qps(self) -> None:
+        """The hard QP and the soft one (one slack on every obstacle row)."""
+        n, n_in, m_obs = 3 * self.n_c, len(self._l), self._m_obs
+        self._qp = dense_qp(self._hess, self._cmat, self._l, self._u)
         h_soft = np.zeros((n + 1, n + 1))
         h_soft[:n, :n], h_soft[n, n] = self._hess, 1e-6
         self._csoft = np.zeros((n_in + 1, n + 1))
         self._csoft[:n_in, :n], self._csoft[m_obs:, n] = self._cmat, 1.0
         self._ls, self._us = np.append(self._l, 0.0), np.append(self._u, _ROW_UPPER)
-        self._qp_soft = _qp(h_soft, self._csoft, self._ls, self._us)
-        traj = context.reference
-        pad = n_p + 1
-        self._ref_q = np.vstack([traj.q, np.repeat(traj.q[-1:], pad, axis=0)])
-        self._ref_v = np.vstack([traj.qdot, np.repeat(traj.qdot[-1:], pad, axis=0)])
-        self._plan = np.zeros(n)
-        self._z = np.zeros(n_in)
-        self._zs = np.zeros(n_in + 1)
-        self._x_s = np.zeros(3)
-        self._u_prev = np.zeros(3)
-        self._x0 = np.zeros(6)
-        self.last: dict[str, Array] = {}
-        self._scale = np.ones(n_p)
-        self.stats = {"steps": 0, "solved": 0, "not_solved": 0, "hard_status": {},
-                      "hard_pri_res_max": 0.0,
-                      "soft_fallback": 0, "shift_fallback": 0, "violation_max_m": 0.0,
-                      "iterations_total": 0, "iterations_mean": 0.0}
+        self._qp_soft = dense_qp(h_soft, self._csoft, self._ls, self._us)
 
     # ---- per step -----------------------------------------------------------------------
     def step(self, obs: Observation) -> Array:
@@ -268,7 +213,7 @@ class MPC(Controller):
             lin_q = free + (self._gmat @ shifted).reshape(n_p, 3)
         else:
             lin_q = np.repeat(obs.q[None], n_p, axis=0)
-        h_bar, grad = barrier_terms_batch(ctx.barrier, lin_q)
+        h_bar, grad = ctx.barrier.value_and_gradient(lin_q)
         rows, scale = self._obstacle_rows(grad)
         self._scale[:] = scale
         # h_bar + grad . (free_j + G_j U - lin_q_j) >= d_m, each row divided by its norm
@@ -289,6 +234,17 @@ class MPC(Controller):
                         mu_in=QP_MU_IN)
         self._z[m_obs:-1] = self._z[m_obs + 1 :]  # shift the obstacle duals with the plan
         self._qp.solve(shifted, None, self._z)
+        self._plan = np.array(self._plan_of_solve(g, shifted, obs.qdot), dtype=float)
+        u0 = self._plan[:3]
+        self.last = {"x0": x0.copy(), "plan": self._plan.copy(), "lin_q": lin_q,
+                     "h_bar": h_bar, "grad": grad, "rows": rows * scale[:, None],
+                     "lower": self._l[m_obs:] * scale}
+        self._x_s = self._a_s @ self._x_s + self._b_s @ u0
+        self._u_prev = u0.copy()
+        return u0
+
+    def _plan_of_solve(self, g: Array, shifted: Array, qdot: Array) -> Array:
+        """The hard QP's plan when solved, else the fallback's; the solver counts updated."""
         self.stats["steps"] += 1
         res = self._qp.results
         self.stats["iterations_total"] += int(res.info.iter)
@@ -302,16 +258,9 @@ class MPC(Controller):
             self.stats["hard_status"][name] = self.stats["hard_status"].get(name, 0) + 1
             self.stats["hard_pri_res_max"] = max(self.stats["hard_pri_res_max"],
                                                  float(res.info.pri_res))
-            plan = self._fallback(g, shifted, obs.qdot)
+            plan = self._fallback(g, shifted, qdot)
         self.stats["iterations_mean"] = self.stats["iterations_total"] / self.stats["steps"]
-        self._plan = np.array(plan, dtype=float)
-        u0 = self._plan[:3]
-        self.last = {"x0": x0.copy(), "plan": self._plan.copy(), "lin_q": lin_q,
-                     "h_bar": h_bar, "grad": grad, "rows": rows * scale[:, None],
-                     "lower": self._l[m_obs:] * scale}
-        self._x_s = self._a_s @ self._x_s + self._b_s @ u0
-        self._u_prev = u0.copy()
-        return u0
+        return plan
 
     def _obstacle_rows(self, grad: Array) -> tuple[Array, Array]:
         """Unit-norm rows grad_j^T G_j / s_j and their norms s_j [m per rad/s]."""

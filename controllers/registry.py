@@ -1,25 +1,57 @@
-"""Controller names: built-in baselines and synthesized LTI files."""
+"""Controller names: every factory (baselines, cascades, MPC) and the synthesized LTI files.
+
+The stored synthesis results are package data (``controllers/synthesized/``), found with
+:mod:`importlib.resources`, so an installed package finds them too.
+"""
 
 from __future__ import annotations
 
+import importlib.resources
 from collections.abc import Callable
 from pathlib import Path
 
 from controllers.base import Controller
 from controllers.baselines import ComputedTorque, StaticRepulsive, VelocityPD
-from controllers.cbf import make_mu_cbf, make_pd_cbf
-from controllers.lti import LTIController, load_lti
+from controllers.cbf import CBFFilter
+from controllers.lti import LTIController
+from controllers.lti_spec import load_lti
 from controllers.mpc import MPC
+from controllers.mpc_model import PREDICTION_MODEL_FILE, load_prediction_model
 from testbed.errors import ControllerError
 
-#: Where synthesized controllers (NAME.npz + NAME.json) are looked up by name.
-SYNTHESIZED_DIR = Path(__file__).resolve().parent / "synthesized"
+#: Where synthesized controllers (NAME.npz + NAME.json) and the MPC model are looked up.
+SYNTHESIZED_DIR = Path(str(importlib.resources.files("controllers") / "synthesized"))
+
+
+def synthesized(name: str) -> LTIController:
+    """The stored synthesized controller ``name`` (``SYNTHESIZED_DIR/NAME.npz``)."""
+    path = SYNTHESIZED_DIR / f"{name}.npz"
+    if not path.is_file():
+        raise ControllerError(f"synthesized controller {str(path)!r} does not exist; run "
+                              "`python -m testbed synthesize` first")
+    return LTIController(load_lti(path))
+
+
+def make_pd_cbf() -> CBFFilter:
+    """``pd_cbf``: :class:`VelocityPD` behind the CBF filter (usable without synthesis)."""
+    return CBFFilter(VelocityPD(), name="pd_cbf")
+
+
+def make_mu_cbf() -> CBFFilter:
+    """``mu_cbf``: the synthesized ``mu`` controller behind the CBF filter (the cascade)."""
+    return CBFFilter(synthesized("mu"), name="mu_cbf")
+
+
+def make_mpc() -> MPC:
+    """``mpc``: linear MPC on the outer-loop model identified at synthesis."""
+    return MPC(load_prediction_model(SYNTHESIZED_DIR / PREDICTION_MODEL_FILE))
+
 
 BUILTIN: dict[str, Callable[[], Controller]] = {
     "pd": VelocityPD,
     "pd_repulsive": StaticRepulsive,
     "ctc": ComputedTorque,
-    "mpc": MPC,
+    "mpc": make_mpc,
     "pd_cbf": make_pd_cbf,
     "mu_cbf": make_mu_cbf,
 }
@@ -27,11 +59,11 @@ BUILTIN: dict[str, Callable[[], Controller]] = {
 
 def controller_names() -> list[str]:
     """Built-in names followed by the synthesized controllers present on disk."""
-    synthesized = sorted(
+    found = sorted(
         p.stem for p in SYNTHESIZED_DIR.glob("*.npz")
         if "." not in p.stem and p.with_suffix(".json").is_file()  # not NAME.plant.npz
     )
-    return list(BUILTIN) + [n for n in synthesized if n not in BUILTIN]
+    return list(BUILTIN) + [n for n in found if n not in BUILTIN]
 
 
 def make_controller(name_or_path: str) -> Controller:
@@ -40,9 +72,8 @@ def make_controller(name_or_path: str) -> Controller:
         return BUILTIN[name_or_path]()
     if name_or_path.endswith((".npz", ".json")):
         return LTIController(load_lti(name_or_path))
-    candidate = SYNTHESIZED_DIR / f"{name_or_path}.npz"
-    if candidate.is_file():
-        return LTIController(load_lti(candidate))
+    if (SYNTHESIZED_DIR / f"{name_or_path}.npz").is_file():
+        return synthesized(name_or_path)
     raise ControllerError(
         f"unknown controller {name_or_path!r}; valid: {', '.join(controller_names())} "
         f"(or a path to NAME.npz)"

@@ -3,19 +3,13 @@
 from testbed.errors import (
     ControllerError,
     ModelError,
-    RobustControlError,
     ScenarioError,
-    SimulationDiverged,
-    SynthesisError,
     TestbedError,
 )
 
 __all__ = [
     "ControllerError",
     "ModelError",
-    "RobustControlError",
     "ScenarioError",
-    "SimulationDiverged",
-    "SynthesisError",
     "TestbedError",
 ]

@@ -1,21 +1,29 @@
 """Command line: ``python -m testbed COMMAND ...`` (also installed as ``dsamu-testbed``).
 
 Errors the user can fix (unknown names, bad values, missing files) print one line on stderr and
-exit with status 2, without a traceback.
+exit with status 2, without a traceback; so does a failed synthesis step of the robust toolkit.
+Ctrl-C prints one line and exits with status 130. The command line renders offscreen: it sets
+``MUJOCO_GL=egl`` (unless set) before anything imports MuJoCo.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import math
-import sys
-from collections.abc import Sequence
-from pathlib import Path
-from typing import Any
+import os
 
-from testbed import campaign_cli, reproduce
-from testbed.errors import TestbedError
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+from controllers.robust.errors import RobustError  # noqa: E402
+from testbed.campaign import cli as campaign_cli  # noqa: E402
+from testbed.errors import TestbedError  # noqa: E402
+from testbed.study import reproduce  # noqa: E402
 
 #: Metrics shown in the printed table, with their display unit and scale.
 _TABLE: tuple[tuple[str, str, float], ...] = (
@@ -119,9 +127,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _resolve(args: argparse.Namespace) -> Any:
-    from testbed.overrides import resolve
+    from testbed.scenarios.resolve import resolve_scenario
 
-    return resolve(args.scenario, args.scenario_file, args.set)
+    return resolve_scenario(args.scenario, args.scenario_file, args.set)
 
 
 def _cmd_list() -> int:
@@ -148,7 +156,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     rows = []
     for name, controller in zip(names, controllers, strict=True):
         if args.video is not None:
-            from testbed.render import record_run
+            from testbed.media.render import record_run
 
             result, _ = record_run(scenario, controller, args.seed, args.video)
             print(f"video: {args.video}")
@@ -170,7 +178,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from testbed.compare import PAPER_CONTROLLERS, run_study
+    from testbed.study.compare import PAPER_CONTROLLERS, run_study
 
     scenario = _resolve(args)
     names = PAPER_CONTROLLERS if args.controllers is None else tuple(
@@ -198,7 +206,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_synthesize(args: argparse.Namespace) -> int:
-    from controllers.design.designs import DESIGNS, synthesize_all
+    from testbed.design.designs import DESIGNS, synthesize_all
 
     names = DESIGNS if args.only is None else (args.only,)
     timings = synthesize_all(names, args.out)
@@ -207,7 +215,7 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from controllers.design.analysis import analyze
+    from testbed.design.analysis import analyze
 
     analyze(args.out)
     print((args.out / "robustness.md").read_text())
@@ -233,9 +241,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "show":
             return _cmd_show(args)
         return _cmd_run(args)
-    except TestbedError as exc:
+    except (TestbedError, RobustError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
     except OSError as exc:
         print(f"error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2

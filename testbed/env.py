@@ -33,21 +33,17 @@ from dm_control.rl import control  # noqa: E402
 from dm_control.suite import base  # noqa: E402
 from dm_control.utils import rewards  # noqa: E402
 from dm_env import specs  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
 
-from testbed.errors import ControllerError, ModelError, ScenarioError  # noqa: E402
-from testbed.kinematics import Barrier, forward_kinematics  # noqa: E402
-from testbed.model import (  # noqa: E402
-    ACTUATOR_GROUP,
-    CONTROL_PERIOD_S,
+from testbed.arm.kinematics import Barrier, forward_kinematics  # noqa: E402
+from testbed.arm.model import ACTUATOR_GROUP, CONTROL_PERIOD_S, actuator_ids
+from testbed.arm.reference import sample_trajectory  # noqa: E402
+from testbed.arm.types import (
+    Array,  # noqa: E402
     CommandLevel,
-    actuator_ids,
-    make_plant,
 )
-from testbed.reference import sample_trajectory  # noqa: E402
+from testbed.errors import ControllerError, ModelError, ScenarioError  # noqa: E402
+from testbed.runner.plant import make_plant
 from testbed.scenarios import SCENARIOS, Scenario  # noqa: E402
-
-Array = NDArray[np.float64]
 
 #: End-effector error that still earns the full tracking reward [m].
 TRACKING_BOUND_M = 0.005
@@ -202,6 +198,31 @@ class ArmTrackingTask(base.Task):
         return 1.0 if self.step_index(physics) >= self.n_steps else None
 
 
+def _scenario(scenario: str | Scenario) -> Scenario:
+    if isinstance(scenario, str):
+        return SCENARIOS.get(scenario)
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(
+            f"scenario must be a name ({', '.join(SCENARIOS.names())}) or a Scenario, "
+            f"got {type(scenario).__name__}"
+        )
+    return scenario
+
+
+def _episode_steps(scenario: Scenario, time_limit: float | None) -> int:
+    """Control steps of an episode: a whole number of periods in (0, duration_s]."""
+    duration = scenario.duration_s
+    limit = duration if time_limit is None else float(time_limit)
+    n_steps = int(round(limit / CONTROL_PERIOD_S))
+    if not (np.isfinite(limit) and 1 <= n_steps and limit <= duration + 1e-12
+            and abs(n_steps * CONTROL_PERIOD_S - limit) < 1e-9):
+        raise ScenarioError(
+            f"time_limit must be a whole number of {CONTROL_PERIOD_S} s steps in "
+            f"(0, {duration}] s (the scenario's duration), got {time_limit!r}"
+        )
+    return n_steps
+
+
 def load(
     scenario: str | Scenario = "nominal",
     controller_level: str = "velocity",
@@ -238,27 +259,13 @@ def load(
         An ``environment_kwargs`` key that would change the control period.
 
     """
-    if isinstance(scenario, str):
-        scenario = SCENARIOS.get(scenario)
-    elif not isinstance(scenario, Scenario):
-        raise ScenarioError(
-            f"scenario must be a name ({', '.join(SCENARIOS.names())}) or a Scenario, "
-            f"got {type(scenario).__name__}"
-        )
+    scenario = _scenario(scenario)
     if controller_level not in ACTUATOR_GROUP:
         raise ControllerError(
             f"unknown controller_level {controller_level!r}; valid: {', '.join(ACTUATOR_GROUP)}"
         )
     level: CommandLevel = "velocity" if controller_level == "velocity" else "torque"
-    duration = scenario.duration_s
-    limit = duration if time_limit is None else float(time_limit)
-    n_steps = int(round(limit / CONTROL_PERIOD_S))
-    if not (np.isfinite(limit) and 1 <= n_steps and limit <= duration + 1e-12
-            and abs(n_steps * CONTROL_PERIOD_S - limit) < 1e-9):
-        raise ScenarioError(
-            f"time_limit must be a whole number of {CONTROL_PERIOD_S} s steps in "
-            f"(0, {duration}] s (the scenario's duration), got {time_limit!r}"
-        )
+    n_steps = _episode_steps(scenario, time_limit)
     kwargs = dict(environment_kwargs or {})
     reserved = sorted(set(kwargs) & set(_RESERVED_KWARGS))
     if reserved:

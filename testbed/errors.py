@@ -3,6 +3,10 @@
 Every error the testbed raises on purpose derives from :class:`TestbedError`, and also from
 the builtin it refines, so ``except ValueError`` keeps working for callers who do not know us.
 Messages say what was expected, what arrived and, where there is a list, the valid names.
+
+The robust-control toolkit stands alone and has its own small hierarchy
+(:mod:`controllers.robust.errors`: ``RobustError``, ``RobustControlError``,
+``SynthesisError``); the command line reports both kinds as one line.
 """
 
 from __future__ import annotations
@@ -26,13 +30,29 @@ class ModelError(TestbedError, ValueError):
     """The MJCF model is missing a named component or violates an assumption."""
 
 
-class SimulationDiverged(TestbedError, RuntimeError):
-    """The closed loop produced NaN or a runaway state (recorded as a failed run)."""
+class FilterSolveError(TestbedError, RuntimeError):
+    """The filter QP was not solved by the backend (wraps the backend status)."""
 
 
-class RobustControlError(TestbedError, ValueError):
-    """Invalid input to the robust-control toolkit (shapes, block structure, arguments)."""
+class CampaignError(TestbedError, ValueError):
+    """A campaign's arguments, directory or manifest do not fit together."""
 
 
-class SynthesisError(TestbedError, RuntimeError):
-    """A synthesis step failed: no feasible gamma, Riccati failure, unstable candidate."""
+class ResultsFileError(TestbedError, RuntimeError):
+    """A results or manifest file is unreadable, truncated or inconsistent."""
+
+
+class FigureError(TestbedError, ValueError):
+    """Missing or malformed figure input (runs, rows, analysis output)."""
+
+
+class ReportError(TestbedError, ValueError):
+    """A report cannot be written or exported (missing inputs)."""
+
+
+class ReproduceError(TestbedError, ValueError):
+    """A reproduce option or input is invalid."""
+
+
+class RenderError(TestbedError, ValueError):
+    """Bad rendering arguments: frame rate, frame size, camera, frames or output path."""

@@ -35,7 +35,7 @@ def test_malformed_scenarios(data, match: str) -> None:
     with pytest.raises(ScenarioError, match=match):
         scenario = Scenario.from_dict(data)
         # Geometry errors (unreachable path) surface when the reference is built.
-        from testbed.reference import sample_trajectory
+        from testbed.arm.reference import sample_trajectory
 
         sample_trajectory(scenario.path, 1e-3, scenario.duration_s)
 
@@ -96,7 +96,7 @@ def test_cli_run_writes_metrics(tmp_path: Path, capsys) -> None:
     assert main(["run", "--scenario", str(scenario), "--controller", "pd", "--out",
                  str(tmp_path / "o")]) == 0
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
-    from testbed.metrics import REQUIRED_KEYS
+    from testbed.runner.metrics import REQUIRED_KEYS
 
     assert set(REQUIRED_KEYS) <= set(metrics)
     assert "RMSE [mm]" in capsys.readouterr().out

@@ -9,11 +9,12 @@ import pytest
 
 from conftest import shortened
 from controllers.baselines import ComputedTorque, VelocityPD
-from controllers.lti import LTIController, LTISpec
+from controllers.lti import LTIController
+from controllers.lti_spec import LTISpec
 from controllers.measurements import safety_signal, safety_signals
-from testbed.batch import has_batched, run_batch
-from testbed.model import NominalArm
+from testbed.arm.model import NominalArm
 from testbed.runner import simulate
+from testbed.runner.batched import has_batched, run_batch
 from testbed.scenarios import Scenario
 
 SEEDS = (0, 1, 2, 7)

@@ -13,16 +13,9 @@ from pathlib import Path
 import pytest
 
 from conftest import shortened
-from testbed.campaign import (
-    CampaignError,
-    CampaignSpec,
-    DaskExecutor,
-    ResultsFileError,
-    read_results,
-    run_campaign,
-    run_chunk,
-)
+from testbed.campaign import CampaignSpec, DaskExecutor, read_results, run_campaign, run_chunk
 from testbed.cli import main as cli_main
+from testbed.errors import CampaignError, ResultsFileError
 from testbed.runner import simulate
 
 CPU_KEYS = {"cpu_ms_mean", "cpu_ms_p95", "cpu_ms_max"}

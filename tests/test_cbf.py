@@ -10,17 +10,14 @@ from controllers.base import ControllerContext, Observation
 from controllers.baselines import ComputedTorque, VelocityPD
 from controllers.cbf import (
     CBFFilter,
-    barrier_terms,
-    make_mu_cbf,
-    make_pd_cbf,
     project_halfspace_box,
     solve_filter_qp,
 )
-from controllers.registry import SYNTHESIZED_DIR
+from controllers.registry import SYNTHESIZED_DIR, make_mu_cbf, make_pd_cbf
+from testbed.arm.kinematics import Barrier, forward_kinematics
+from testbed.arm.model import NominalArm
+from testbed.arm.reference import sample_trajectory
 from testbed.errors import ControllerError
-from testbed.kinematics import Barrier, forward_kinematics
-from testbed.model import NominalArm
-from testbed.reference import sample_trajectory
 from testbed.runner import simulate
 from testbed.scenarios import SCENARIOS
 
@@ -53,7 +50,7 @@ def test_barrier_terms_match_the_barrier_and_finite_differences() -> None:
     barrier = Barrier((1.0, 0.4))
     rng = np.random.default_rng(0)
     for q in rng.uniform(-1.5, 1.5, size=(20, 3)):
-        h, grad = barrier_terms(barrier, q)
+        h, grad = barrier.value_and_gradient(q)
         assert h == pytest.approx(float(barrier.h(q)), abs=1e-14)
         np.testing.assert_allclose(grad, barrier.gradient(q), atol=1e-14)
         fd = [(barrier.h(q + 1e-6 * e) - barrier.h(q - 1e-6 * e)) / 2e-6 for e in np.eye(3)]
@@ -96,7 +93,7 @@ def test_active_constraint_returns_the_exact_projection() -> None:
     barrier = Barrier((float(p[0]) + 0.21, float(p[1])))  # h = 0.01 m, obstacle ahead in x
     filt = CBFFilter(VelocityPD(), gamma=20.0, distance_margin=0.0)
     filt.reset(_context(barrier))
-    h, a = barrier_terms(barrier, q)
+    h, a = barrier.value_and_gradient(q)
     u_nom = 2.0 * a / np.linalg.norm(a) * -1.0  # straight into the obstacle
     u = filt.filter(u_nom, q, np.zeros(3))
     b = -20.0 * h
@@ -123,7 +120,7 @@ def test_empty_intersection_is_reported_and_falls_back_to_the_least_violating_po
     lo, hi = filt.box(np.zeros(3))
     assert filt.stats.infeasible == 1 and filt.stats.qp_solves == 0
     assert np.all(u >= lo) and np.all(u <= hi)
-    _, a = barrier_terms(barrier, q)
+    _, a = barrier.value_and_gradient(q)
     np.testing.assert_allclose(u, np.where(a > 0, hi, lo))
 
 

@@ -11,7 +11,10 @@ import pytest
 
 from conftest import shortened
 from testbed import cli
-from testbed.compare import (
+from testbed.arm.model import CONTROL_PERIOD_S
+from testbed.arm.reference import sample_trajectory
+from testbed.scenarios import SCENARIOS, ObstacleSpec
+from testbed.study.compare import (
     degradation_pct,
     mc_stats,
     monte_carlo,
@@ -21,10 +24,7 @@ from testbed.compare import (
     success_threshold,
     uncertainty_free,
 )
-from testbed.ledger import build_ledger
-from testbed.model import CONTROL_PERIOD_S
-from testbed.reference import sample_trajectory
-from testbed.scenarios import SCENARIOS, ObstacleSpec
+from testbed.study.ledger import build_ledger
 
 VERDICTS = {"holds", "does not hold", "not comparable"}
 

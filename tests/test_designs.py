@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from conftest import paper_corner
-from controllers.design.designs import DESIGNS, load_analysis, prepare, save_design, synthesize
-from controllers.lti import LTIController, load_lti
+from controllers.lti import LTIController
+from controllers.lti_spec import load_lti
 from controllers.registry import SYNTHESIZED_DIR, make_controller
 from controllers.robust.freqresp import freqresp_batch
 from controllers.robust.mu import mussv
+from testbed.design.designs import DESIGNS, load_analysis, prepare, save_design, synthesize
 from testbed.runner import simulate
 
 CORNERS = [(0.8, 0.8, 0.8), (1.2, 1.2, 1.2), (0.8, 1.2, 0.8), (1.2, 0.8, 1.2)]

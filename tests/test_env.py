@@ -18,10 +18,11 @@ from dm_env import specs, test_utils  # noqa: E402
 from controllers.base import Controller, ControllerContext, Observation  # noqa: E402
 from controllers.baselines import VelocityPD  # noqa: E402
 from testbed import env as testbed_env  # noqa: E402
+from testbed.arm.kinematics import Barrier  # noqa: E402
+from testbed.arm.model import LINKS, MOTORS, SERVOS  # noqa: E402
 from testbed.errors import ControllerError, ModelError, ScenarioError  # noqa: E402
-from testbed.kinematics import Barrier  # noqa: E402
-from testbed.model import LINKS, MOTORS, SERVOS, compile_scene  # noqa: E402
 from testbed.runner import simulate  # noqa: E402
+from testbed.runner.plant import compile_scene  # noqa: E402
 from testbed.scenarios import SCENARIOS  # noqa: E402
 
 PD_GAIN = 20.0

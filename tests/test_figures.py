@@ -17,8 +17,12 @@ import pytest
 from conftest import shortened
 from controllers.measurements import safety_signal
 from controllers.registry import make_controller
-from testbed.figures import (
-    FigureError,
+from testbed.arm.kinematics import Barrier, forward_kinematics
+from testbed.errors import FigureError
+from testbed.runner import simulate
+from testbed.runner.metrics import tracking_error
+from testbed.scenarios import Disturbance
+from testbed.study.figures import (
     cbf_activity,
     make_all_figures,
     plot_barrier,
@@ -29,10 +33,6 @@ from testbed.figures import (
     plot_torque_surfaces,
     plot_tracking_error,
 )
-from testbed.kinematics import Barrier, forward_kinematics
-from testbed.metrics import tracking_error
-from testbed.runner import simulate
-from testbed.scenarios import Disturbance
 
 NAMES = ("dsa_mu", "mu_cbf", "mu")
 
@@ -159,7 +159,7 @@ def test_mu_bounds_plot_the_analysis_rows(tmp_path) -> None:
 
 
 def test_mu_bounds_from_a_stored_design(tmp_path) -> None:
-    from controllers.design.analysis import GRID, design_robustness
+    from testbed.design.analysis import GRID, design_robustness
 
     row = design_robustness("mu")
     fig = plot_mu_bounds({"mu": row}, tmp_path / "mu_real")

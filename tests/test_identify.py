@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.design.identify import (
+from controllers.robust.freqresp import freqresp_batch
+from testbed.design.identify import (
     collect_data,
     identify_outer_loop,
     linearize_outer_loop,
     plant_hash,
 )
-from controllers.robust.freqresp import freqresp_batch
 
 DT = 1e-3
 
@@ -63,3 +63,14 @@ def test_transition_fd_matches_the_servo_model() -> None:
 def test_plant_hash_is_stable(identified) -> None:
     assert plant_hash(identified) == plant_hash(identified)
     assert plant_hash(identified) != plant_hash(linearize_outer_loop(t=2.5))
+
+
+def test_stored_mpc_model_is_the_identification_of_the_nominal_arm(identified) -> None:
+    """MPC reads its model from the synthesis output; it must be today's identification."""
+    from controllers.mpc_model import PREDICTION_MODEL_FILE, load_prediction_model
+    from controllers.registry import SYNTHESIZED_DIR
+
+    stored = load_prediction_model(SYNTHESIZED_DIR / PREDICTION_MODEL_FILE)
+    for name in "ABCD":
+        np.testing.assert_array_equal(getattr(stored, name), getattr(identified, name))
+    assert stored.dt == identified.dt == DT

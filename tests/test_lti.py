@@ -12,10 +12,11 @@ import pytest
 from conftest import shortened
 from controllers.base import ControllerContext, Observation
 from controllers.baselines import VelocityPD
-from controllers.lti import LTIController, LTISpec, load_lti
+from controllers.lti import LTIController
+from controllers.lti_spec import LTISpec, load_lti
+from testbed.arm.kinematics import Barrier
+from testbed.arm.reference import JointTrajectory
 from testbed.errors import ControllerError
-from testbed.kinematics import Barrier
-from testbed.reference import JointTrajectory
 from testbed.runner import simulate
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from controllers.measurements import MEASUREMENTS, register_measurement, safety_signal
+from testbed.arm.kinematics import Barrier, forward_kinematics, position_jacobian
 from testbed.errors import ControllerError
-from testbed.kinematics import Barrier, forward_kinematics, position_jacobian
 
 
 def test_safety_signal_is_the_pseudo_inverse_of_the_normal() -> None:

@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from testbed.kinematics import LINK_LENGTHS, forward_kinematics, position_jacobian
-from testbed.model import (
+from testbed.arm.kinematics import LINK_LENGTHS, forward_kinematics, position_jacobian
+from testbed.arm.model import (
     ARM_PLANE_Z,
     JOINTS,
     LINKS,
@@ -17,10 +17,9 @@ from testbed.model import (
     SERVOS,
     NominalArm,
     actuator_ids,
-    compile_scene,
-    make_plant,
     set_command_level,
 )
+from testbed.runner.plant import compile_scene, make_plant
 from testbed.scenarios import SCENARIOS
 
 TABLE_I_MASS = 2.0

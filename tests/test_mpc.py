@@ -9,12 +9,15 @@ from proxsuite import proxqp
 
 from conftest import shortened
 from controllers.base import ControllerContext, Observation
-from controllers.mpc import MPC, barrier_terms_batch, identified_model, prediction_matrices
+from controllers.mpc import MPC
+from controllers.mpc_model import PREDICTION_MODEL_FILE, load_prediction_model, prediction_matrices
+from controllers.registry import SYNTHESIZED_DIR
+from testbed.arm.kinematics import Barrier, forward_kinematics
+from testbed.arm.model import NominalArm
+from testbed.arm.reference import sample_trajectory
 from testbed.errors import ControllerError
-from testbed.kinematics import Barrier, forward_kinematics
-from testbed.model import NominalArm
-from testbed.reference import sample_trajectory
-from testbed.runner import RunResult, simulate
+from testbed.runner import simulate
+from testbed.runner.log import RunResult
 from testbed.scenarios import SCENARIOS
 
 #: Solver tolerance on the hard input rows [rad/s] (ProxQP eps_abs = 1e-7).
@@ -23,7 +26,7 @@ BOUND_TOL = 1e-6
 
 @pytest.fixture(scope="module")
 def model() -> control.StateSpace:
-    return identified_model()
+    return load_prediction_model(SYNTHESIZED_DIR / PREDICTION_MODEL_FILE)
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +50,7 @@ def test_prediction_matrices_match_a_simulation_with_held_inputs(model) -> None:
 def test_batched_barrier_terms_match_the_barrier() -> None:
     barrier = Barrier((1.0, 0.4))
     q = np.random.default_rng(2).uniform(-1.5, 1.5, size=(20, 3))
-    h, grad = barrier_terms_batch(barrier, q)
+    h, grad = barrier.value_and_gradient(q)
     np.testing.assert_allclose(h, barrier.h(q), atol=1e-14)
     np.testing.assert_allclose(grad, barrier.gradient(q), atol=1e-14)
 
@@ -155,9 +158,23 @@ def test_infeasible_obstacle_rows_fall_back_and_are_counted(model) -> None:
         ({"linearize": "bogus"}, "linearize"),
     ],
 )
-def test_bad_mpc_arguments(kwargs, match: str) -> None:
+def test_bad_mpc_arguments(model, kwargs, match: str) -> None:
     with pytest.raises(ControllerError, match=match):
-        MPC(**kwargs)
+        MPC(model, **kwargs)
+
+
+def test_damaged_or_misshapen_prediction_model_is_refused(model, tmp_path) -> None:
+    empty = tmp_path / "empty.npz"
+    empty.write_bytes(b"")
+    with pytest.raises(ControllerError, match="readable"):
+        load_prediction_model(empty)
+    small = tmp_path / "small.npz"
+    np.savez(small, A=np.eye(2), B=np.ones((2, 3)), C=np.ones((3, 2)), D=np.zeros((3, 3)),
+             dt=1e-3)
+    with pytest.raises(ControllerError, match="expected A"):
+        load_prediction_model(small)
+    with pytest.raises(ControllerError, match="does not exist"):
+        load_prediction_model(tmp_path / "missing.npz")
 
 
 def test_mpc_rejects_a_model_at_another_period(model) -> None:

@@ -8,24 +8,24 @@ import json
 import numpy as np
 import pytest
 
-from testbed import campaign_cli, cli
+from testbed import cli
+from testbed.campaign import cli as campaign_cli
 from testbed.errors import ScenarioError
-from testbed.overrides import (
+from testbed.scenarios import SCENARIOS, ObstacleSpec, Scenario
+from testbed.scenarios.overrides import (
     CUSTOM_SUFFIX,
     apply_overrides,
-    load_scenario_toml,
     parse_assignment,
     parse_value,
-    resolve,
     valid_keys,
 )
-from testbed.scenarios import SCENARIOS, ObstacleSpec, Scenario
+from testbed.scenarios.resolve import load_scenario_file, resolve_scenario
 
 PAPER = SCENARIOS.get("paper")
 
 
 def test_every_short_key_changes_what_it_says() -> None:
-    s = resolve("paper", None, [
+    s = resolve_scenario("paper", None, [
         "mass_scale=[1.2, 0.8, 1.1]", "inertia_scale=[0.9, 0.9, 0.9]",
         "obstacle.position=[1.05, 0.2]", "obstacle.position_error=0.01",
         "disturbance.scale=2", "torque_limit=[30, 20, 10]", "noise.q=1e-4",
@@ -48,9 +48,9 @@ def test_every_short_key_changes_what_it_says() -> None:
 
 
 def test_field_keys_and_order_independence() -> None:
-    a = resolve("nominal", None, ["disturbance.enabled=true", "disturbance.scale=0.5",
+    a = resolve_scenario("nominal", None, ["disturbance.enabled=true", "disturbance.scale=0.5",
                                   "obstacle.intrusion_m=0.02", "name=mine"])
-    b = resolve("nominal", None, ["name=mine", "obstacle.intrusion_m=0.02",
+    b = resolve_scenario("nominal", None, ["name=mine", "obstacle.intrusion_m=0.02",
                                   "disturbance.scale=0.5", "disturbance.enabled=true"])
     assert a == b and a.name == "mine"
     assert a.disturbance.enabled and a.disturbance.amplitude == (2.5, 2.0, 1.5)
@@ -58,15 +58,15 @@ def test_field_keys_and_order_independence() -> None:
 
 
 def test_duration_clips_the_settle_window() -> None:
-    assert resolve("paper", None, ["duration=3"]).settle_window_s == (0.0, 3.0)
-    assert resolve("paper", None, ["duration=6.5"]).settle_window_s == (5.0, 6.5)
-    assert resolve("paper", None, ["duration=10"]).settle_window_s == (5.0, 7.0)
+    assert resolve_scenario("paper", None, ["duration=3"]).settle_window_s == (0.0, 3.0)
+    assert resolve_scenario("paper", None, ["duration=6.5"]).settle_window_s == (5.0, 6.5)
+    assert resolve_scenario("paper", None, ["duration=10"]).settle_window_s == (5.0, 7.0)
     with pytest.raises(ScenarioError, match="settle_window_s"):
-        resolve("paper", None, ["duration=3", "settle_window_s=[5, 7]"])
+        resolve_scenario("paper", None, ["duration=3", "settle_window_s=[5, 7]"])
 
 
 def test_no_overrides_is_the_base_itself() -> None:
-    assert resolve("paper") == PAPER
+    assert resolve_scenario("paper") == PAPER
     assert apply_overrides(PAPER, {}) is PAPER
 
 
@@ -107,12 +107,12 @@ def test_unknown_key_lists_the_valid_ones() -> None:
 ])
 def test_bad_values_are_refused_with_the_key(item: str, match: str) -> None:
     with pytest.raises(ScenarioError, match=match):
-        resolve("paper", None, [item])
+        resolve_scenario("paper", None, [item])
 
 
 def test_disturbance_scale_on_a_disabled_disturbance_is_an_error() -> None:
     with pytest.raises(ScenarioError, match="disturbance.enabled=true"):
-        resolve("nominal", None, ["disturbance.scale=2"])
+        resolve_scenario("nominal", None, ["disturbance.scale=2"])
 
 
 def test_obstacle_position_field_is_validated() -> None:
@@ -133,13 +133,13 @@ def test_toml_file_with_tables_and_flat_keys(tmp_path) -> None:
     path.write_text('base = "paper"\nname = "heavy"\nmass_scale = [1.2, 1.2, 1.2]\n'
                     'torque_limit = [30, 20, 10]\nduration = 4\n\n[obstacle]\n'
                     'position = [1.05, 0.2]\nposition_error = 0.01\n\n[noise]\nq = 1e-4\n')
-    s = load_scenario_toml(path)
+    s = load_scenario_file(path)
     assert s.name == "heavy" and s.uncertainty.mass_scale == (1.2, 1.2, 1.2)
     assert s.obstacle_centre == (1.05, 0.2) and s.obstacle.belief_error_std_m == 0.01
     assert s.noise.q_std == 1e-4 and s.noise.qdot_std == PAPER.noise.qdot_std
     assert s.duration_s == 4.0 and s.settle_window_s == (0.0, 4.0)
     # --set on top of the file, and --scenario agreeing with its base
-    t = resolve("paper", path, ["noise.q=0"])
+    t = resolve_scenario("paper", path, ["noise.q=0"])
     assert t.noise.q_std == 0.0 and t.name == "heavy" + CUSTOM_SUFFIX
 
 
@@ -147,21 +147,21 @@ def test_toml_file_errors(tmp_path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("mass_scale = [1.2, 1.2\n")
     with pytest.raises(ScenarioError, match="not valid TOML"):
-        load_scenario_toml(bad)
+        load_scenario_file(bad)
     unknown = tmp_path / "unknown.toml"
     unknown.write_text("[obstacle]\ncolour = 'red'\n")
     with pytest.raises(ScenarioError, match=r"unknown.toml: unknown scenario key "
                        r"'obstacle.colour'"):
-        load_scenario_toml(unknown)
+        load_scenario_file(unknown)
     with pytest.raises(ScenarioError, match="does not exist"):
-        load_scenario_toml(tmp_path / "missing.toml")
+        load_scenario_file(tmp_path / "missing.toml")
     based = tmp_path / "based.toml"
     based.write_text('base = "paper"\n')
     with pytest.raises(ScenarioError, match="base = 'paper' but --scenario is 'nominal'"):
-        resolve("nominal", based)
-    assert load_scenario_toml(based).name == "paper"  # no keys: the base unchanged
+        resolve_scenario("nominal", based)
+    assert load_scenario_file(based).name == "paper"  # no keys: the base unchanged
     with pytest.raises(ScenarioError, match="--scenario NAME or --scenario-file"):
-        resolve(None)
+        resolve_scenario(None)
 
 
 def test_show_json_prints_the_resolved_scenario(capsys) -> None:
@@ -169,7 +169,7 @@ def test_show_json_prints_the_resolved_scenario(capsys) -> None:
                        "--json"])
     assert status == 0
     shown = Scenario.from_dict(json.loads(capsys.readouterr().out))
-    assert shown == resolve("paper", None, ["obstacle.position=[1.0, 0.3]"])
+    assert shown == resolve_scenario("paper", None, ["obstacle.position=[1.0, 0.3]"])
 
 
 def test_cli_reports_bad_keys_in_one_line(capsys) -> None:
@@ -198,7 +198,8 @@ def test_montecarlo_spec_takes_the_overrides(tmp_path) -> None:
     args = parser.parse_args(["montecarlo", "--out", str(tmp_path / "mc"), "--resume",
                               "--set", "duration=2"])
     (tmp_path / "mc").mkdir()
-    from testbed.campaign import CampaignError, write_manifest
+    from testbed.campaign.store import write_manifest
+    from testbed.errors import CampaignError
 
     write_manifest(tmp_path / "mc", spec)
     with pytest.raises(CampaignError, match="--set needs --scenario"):

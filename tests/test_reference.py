@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from testbed.kinematics import Barrier, forward_kinematics, task_jacobian
-from testbed.model import compile_scene, reference_marker_positions
-from testbed.reference import CirclePath, sample_trajectory
+from testbed.arm.kinematics import Barrier, forward_kinematics, task_jacobian
+from testbed.arm.reference import CirclePath, sample_trajectory
+from testbed.runner.plant import compile_scene, reference_marker_positions
 from testbed.scenarios import SCENARIOS
 
 DT = 1e-3

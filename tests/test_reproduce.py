@@ -24,10 +24,10 @@ import pytest
 
 from testbed.campaign import read_results
 from testbed.cli import main
-from testbed.report import export_reference
-from testbed.reproduce import (
+from testbed.errors import ReproduceError
+from testbed.study.report import export_reference
+from testbed.study.reproduce import (
     QUICK_DURATION_S,
-    ReproduceError,
     Reproduction,
     add_command,
     config_from_args,
@@ -197,7 +197,7 @@ def test_figure_data_matches_the_metrics_json(quick: Reproduction) -> None:
 def test_videos_decode_with_the_expected_frames_and_size(quick: Reproduction) -> None:
     import mediapy
 
-    from testbed.render import configure_ffmpeg
+    from testbed.media.render import configure_ffmpeg
 
     configure_ffmpeg()
     steps, stride = round(QUICK_DURATION_S / 1e-3), round(1 / (10 * 1e-3))

@@ -10,8 +10,8 @@ import pytest
 from conftest import shortened
 from controllers.base import Controller, ControllerContext, Observation
 from controllers.baselines import ComputedTorque, VelocityPD
-from testbed.metrics import REQUIRED_KEYS, settling_time
 from testbed.runner import simulate
+from testbed.runner.metrics import REQUIRED_KEYS, settling_time
 from testbed.scenarios import SCENARIOS
 
 

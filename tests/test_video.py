@@ -16,10 +16,9 @@ import pytest
 
 from conftest import shortened
 from controllers.registry import make_controller
-from testbed.errors import TestbedError
-from testbed.model import ARM_PLANE_Z, compile_scene
-from testbed.render import (
-    RenderError,
+from testbed.arm.model import ARM_PLANE_Z
+from testbed.errors import RenderError, TestbedError
+from testbed.media.render import (
     VideoRecorder,
     configure_ffmpeg,
     record_run,
@@ -27,6 +26,7 @@ from testbed.render import (
     write_mp4,
 )
 from testbed.runner import simulate
+from testbed.runner.plant import compile_scene
 from testbed.scenarios import Scenario
 
 SIZE = (640, 480)

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 from conftest import shortened
-from testbed.metrics import tracking_error
-from testbed.render import RenderError, configure_ffmpeg, record_run
-from testbed.videos import record_controllers, record_side_by_side
+from testbed.errors import RenderError
+from testbed.media.render import configure_ffmpeg, record_run
+from testbed.media.videos import record_controllers, record_side_by_side
+from testbed.runner.metrics import tracking_error
 
 PANEL = (160, 120)
 CAPTION = 36

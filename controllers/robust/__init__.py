@@ -1,10 +1,12 @@
 """Robust-control toolkit: LFT models, mu bounds, verified H-inf synthesis, D-K iteration.
 
-Built on SLICOT through slycot; see ``docs/robust-synthesis.md``.
+Built on SLICOT through slycot; see ``docs/robust-synthesis.md``. The toolkit stands alone:
+it imports nothing of the rest of the project (``tests/robust/test_standalone.py``).
 """
 
 from controllers.robust.blocks import Block, BlockStructure
 from controllers.robust.dk import MusynIteration, MusynResult, musyn
+from controllers.robust.errors import RobustControlError, RobustError, SynthesisError
 from controllers.robust.freqresp import default_grid, freqresp_batch
 from controllers.robust.hinf import HinfAttempt, HinfResult, hinfsyn_verified
 from controllers.robust.mu import MuBounds, mussv
@@ -24,6 +26,9 @@ __all__ = [
     "MuBounds",
     "MusynIteration",
     "MusynResult",
+    "RobustControlError",
+    "RobustError",
+    "SynthesisError",
     "balance_minimize",
     "balred",
     "default_grid",

@@ -17,7 +17,7 @@ Dimensions follow MATLAB's ``mussv`` documentation: for a full block ``[r, c]`` 
 ``Delta_i`` is ``r``-by-``c``, so ``Delta`` is ``(sum r_i)``-by-``(sum c_i)`` and the matrix
 ``M`` in ``det(I - M Delta)`` is ``(sum c_i)``-by-``(sum r_i)`` (a scalar block counts as
 ``r_i = c_i = k``). MATLAB answers a mismatch with "The dimensions of matrix are incompatible
-with the BLK dimensions"; we raise :class:`~testbed.errors.RobustControlError`.
+with the BLK dimensions"; we raise :class:`~controllers.robust.errors.RobustControlError`.
 
 SLICOT's AB13MD accepts only square blocks: real scalars of size 1 and complex ``n``-by-``n``
 blocks. :meth:`BlockStructure.ab13md_structure` maps our structure onto it:
@@ -35,78 +35,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
-from testbed.errors import RobustControlError
-
-BlockKind = Literal["real", "complex", "full"]
+from controllers.robust._types import ComplexArray, IntArray
+from controllers.robust.block import Block, BlockKind, parse_row
+from controllers.robust.errors import RobustControlError
 
 __all__ = ["Block", "BlockKind", "BlockStructure"]
-
-
-@dataclass(frozen=True)
-class Block:
-    """One diagonal block of Delta.
-
-    Attributes
-    ----------
-    kind : {"real", "complex", "full"}
-        ``"real"``/``"complex"``: a (possibly repeated) scalar ``delta * I_k``;
-        ``"full"``: a full complex ``rows``-by-``cols`` block.
-    rows, cols : int
-        Shape of ``Delta_i`` (``rows == cols == k`` for a scalar block).
-
-    """
-
-    kind: BlockKind
-    rows: int
-    cols: int
-
-    @property
-    def is_scalar(self) -> bool:
-        """Whether the block is a (possibly repeated) scalar ``delta * I``."""
-        return self.kind != "full"
-
-    @property
-    def size(self) -> int:
-        """Side of the square (padded) block that AB13MD sees."""
-        return max(self.rows, self.cols)
-
-    def as_row(self) -> tuple[int, int]:
-        """The BLK row that encodes this block."""
-        if self.kind == "real":
-            return (-self.rows, 0)
-        if self.kind == "complex":
-            return (self.rows, 0)
-        return (self.rows, self.cols)
-
-
-def _parse_row(index: int, row: object) -> Block:
-    try:
-        values = np.asarray(row, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise RobustControlError(
-            f"BLK row {index}: expected two integers [n, m], got {row!r}"
-        ) from exc
-    if values.size != 2 or not np.all(np.isfinite(values)) or np.any(values != np.round(values)):
-        raise RobustControlError(f"BLK row {index}: expected two integers [n, m], got {row!r}")
-    n, m = int(values[0]), int(values[1])
-    if n == 0:
-        raise RobustControlError(f"BLK row {index}: block size must be nonzero, got [{n}, {m}]")
-    if m == 0:
-        kind: BlockKind = "real" if n < 0 else "complex"
-        return Block(kind, abs(n), abs(n))
-    if n < 0 or m < 0:
-        raise RobustControlError(
-            f"BLK row {index}: a full block [r, c] needs r, c >= 1 and a real scalar is "
-            f"[-k, 0]; got [{n}, {m}]"
-        )
-    if n == 1 and m == 1:
-        return Block("complex", 1, 1)
-    return Block("full", n, m)
 
 
 @dataclass(frozen=True)
@@ -123,9 +59,7 @@ class BlockStructure:
             raise RobustControlError("a block structure needs at least one block, got none")
 
     @classmethod
-    def from_blk(cls, blk: BlockStructure | Sequence[Sequence[int]] | NDArray[np.int_]) -> (
-        BlockStructure
-    ):
+    def from_blk(cls, blk: BlockStructure | Sequence[Sequence[int]] | IntArray) -> BlockStructure:
         """Parse a MATLAB-style BLK array (``nblocks`` rows of ``[n, m]``).
 
         Raises
@@ -143,7 +77,7 @@ class BlockStructure:
             raise RobustControlError(
                 f"BLK must be a non-empty list of [n, m] rows, got shape {arr.shape}"
             )
-        return cls(tuple(_parse_row(i, row) for i, row in enumerate(arr)))
+        return cls(tuple(parse_row(i, row) for i, row in enumerate(arr)))
 
     # ----------------------------------------------------------------- dimensions
     @property
@@ -178,7 +112,7 @@ class BlockStructure:
         return any(b.kind == "real" for b in self.blocks)
 
     @property
-    def as_blk(self) -> NDArray[np.int_]:
+    def as_blk(self) -> IntArray:
         """The structure as a ``(nblocks, 2)`` BLK integer array."""
         return np.array([b.as_row() for b in self.blocks], dtype=int)
 
@@ -191,7 +125,7 @@ class BlockStructure:
             )
 
     # ------------------------------------------------------------- AB13MD mapping
-    def ab13md_structure(self) -> tuple[NDArray[np.int_], NDArray[np.int_], NDArray[np.int_]]:
+    def ab13md_structure(self) -> tuple[IntArray, IntArray, IntArray]:
         """The (padded, split) structure AB13MD sees.
 
         Returns
@@ -217,7 +151,7 @@ class BlockStructure:
                 owner.append(i)
         return (_ro(np.array(nblock)), _ro(np.array(itype)), _ro(np.array(owner)))
 
-    def padding_indices(self) -> tuple[NDArray[np.int_], NDArray[np.int_]]:
+    def padding_indices(self) -> tuple[IntArray, IntArray]:
         """Where ``M``'s rows and columns go in the padded square matrix.
 
         Returns
@@ -236,7 +170,7 @@ class BlockStructure:
             offset += b.size
         return _ro(np.array(rows, dtype=int)), _ro(np.array(cols, dtype=int))
 
-    def pad(self, m: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    def pad(self, m: ComplexArray) -> ComplexArray:
         """Embed ``M`` (shape ``(..., sum c, sum r)``) in the square padded problem."""
         self.check_m_shape(m.shape)
         if self.is_square:
@@ -247,7 +181,7 @@ class BlockStructure:
         out[..., ri[:, None], ci[None, :]] = m
         return out
 
-    def unpad_delta(self, delta_pad: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    def unpad_delta(self, delta_pad: ComplexArray) -> ComplexArray:
         """Cut the padded ``Delta_pad`` (``(..., N, N)``) back to ``(..., sum r, sum c)``.
 
         Keeps the leading ``r_i``-by-``c_i`` part of each padded block, which is all that
@@ -259,7 +193,7 @@ class BlockStructure:
         # Delta_pad maps padded rows of M to padded columns: Delta rows follow M's columns.
         return delta_pad[..., ci[:, None], ri[None, :]]
 
-    def delta_from_blocks(self, parts: Sequence[NDArray[np.complex128]]) -> NDArray[np.complex128]:
+    def delta_from_blocks(self, parts: Sequence[ComplexArray]) -> ComplexArray:
         """Assemble ``Delta = blkdiag(parts)`` with the structure's shapes (one matrix)."""
         if len(parts) != self.nblocks:
             raise RobustControlError(f"expected {self.nblocks} blocks, got {len(parts)}")
@@ -278,7 +212,7 @@ class BlockStructure:
             c0 += b.cols
         return out
 
-    def split_delta(self, delta: NDArray[np.complex128]) -> list[NDArray[np.complex128]]:
+    def split_delta(self, delta: ComplexArray) -> list[ComplexArray]:
         """The diagonal blocks of one ``Delta`` (shape :attr:`delta_shape`)."""
         if delta.shape != self.delta_shape:
             raise RobustControlError(
@@ -292,7 +226,7 @@ class BlockStructure:
             c0 += b.cols
         return parts
 
-    def structure_error(self, delta: NDArray[np.complex128]) -> float:
+    def structure_error(self, delta: ComplexArray) -> float:
         """Largest entry by which ``Delta`` leaves the structure (0 when it respects it).
 
         Counts off-diagonal-block entries, non-scalar parts of scalar blocks and imaginary
@@ -308,6 +242,6 @@ class BlockStructure:
         return err
 
 
-def _ro(a: NDArray[np.int_]) -> NDArray[np.int_]:
+def _ro(a: IntArray) -> IntArray:
     a.setflags(write=False)
     return a

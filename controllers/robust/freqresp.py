@@ -16,9 +16,10 @@ from __future__ import annotations
 import control
 import numpy as np
 import scipy.linalg
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from testbed.errors import RobustControlError
+from controllers.robust._types import ComplexArray, FloatArray
+from controllers.robust.errors import RobustControlError
 
 __all__ = ["default_grid", "freqresp_batch", "check_omega"]
 
@@ -27,7 +28,7 @@ _DEFAULT_DECADES = 2.0  # default_grid: decades beyond the slowest and fastest d
 _DEFAULT_NFREQ = 200
 
 
-def check_omega(omega: ArrayLike, dt: float | None = None) -> NDArray[np.float64]:
+def check_omega(omega: ArrayLike, dt: float | None = None) -> FloatArray:
     """Validate a frequency grid: 1-D, finite, strictly positive [rad/s].
 
     Parameters
@@ -70,7 +71,7 @@ def _sample_time(sys: control.StateSpace) -> float | None:
     return float(dt)
 
 
-def freqresp_batch(sys: control.StateSpace, omega: ArrayLike) -> NDArray[np.complex128]:
+def freqresp_batch(sys: control.StateSpace, omega: ArrayLike) -> ComplexArray:
     """Frequency response of ``sys`` at every frequency of ``omega``.
 
     Parameters
@@ -122,7 +123,7 @@ def default_grid(
     n: int = _DEFAULT_NFREQ,
     *,
     decades: float = _DEFAULT_DECADES,
-) -> NDArray[np.float64]:
+) -> FloatArray:
     """A log-spaced grid around the magnitudes of the system's poles [rad/s].
 
     Parameters

@@ -17,22 +17,23 @@ from the ill-conditioned Riccati solutions at the optimum. See ``docs/robust-syn
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import control
 import numpy as np
 import slycot
-from numpy.typing import NDArray
 
+from controllers.robust._types import FloatArray
+from controllers.robust.errors import RobustControlError, SynthesisError
+from controllers.robust.hinf_checks import check_problem
 from controllers.robust.ss_utils import balance_minimize, hinf_norm, is_discrete, validate_ss
-from testbed.errors import RobustControlError, SynthesisError
 
 _DEFAULT_TOL = 1e-3
 _DEFAULT_BACKOFF = 1.02
 _DEFAULT_RCOND_MIN = 1e-13
 _DEFAULT_NORM_SLACK = 1e-4
 _DEFAULT_MAX_EVALS = 80
-_RANK_TOL = 1e-10
 _GAMMA_CEILING = 1e12
 
 
@@ -86,7 +87,7 @@ class HinfResult:
     gamma: float
     gamma_bisect: float
     closed_loop: control.StateSpace
-    rcond: NDArray[np.float64]
+    rcond: FloatArray
     log: tuple[HinfAttempt, ...] = field(repr=False)
 
 
@@ -96,67 +97,12 @@ class _Candidate:
     K: control.StateSpace
     closed_loop: control.StateSpace
     achieved: float
-    rcond: NDArray[np.float64]
-
-
-def _check_problem(
-    a: NDArray[np.float64],
-    b: NDArray[np.float64],
-    c: NDArray[np.float64],
-    d: NDArray[np.float64],
-    nmeas: int,
-    ncon: int,
-    discrete: bool,
-) -> None:
-    """Check the SLICOT preconditions that would otherwise abort or fail obscurely."""
-    n, m, p = a.shape[0], b.shape[1], c.shape[0]
-    for label, val in (("nmeas", nmeas), ("ncon", ncon)):
-        if not isinstance(val, int | np.integer) or val < 1:
-            raise RobustControlError(
-                f"hinfsyn_verified: {label} must be a positive int, got {val!r}"
-            )
-    if n < 1:
-        raise RobustControlError("hinfsyn_verified: the plant needs at least one state")
-    m1, p1 = m - ncon, p - nmeas
-    if not (ncon <= p1 and nmeas <= m1):
-        raise RobustControlError(
-            f"hinfsyn_verified: need ncon <= outputs - nmeas and nmeas <= inputs - ncon; "
-            f"got {m} inputs, {p} outputs, ncon={ncon}, nmeas={nmeas}"
-        )
-    d12, d21 = d[:p1, m1:], d[p1:, :m1]
-    s12 = np.linalg.svd(d12, compute_uv=False)
-    s21 = np.linalg.svd(d21, compute_uv=False)
-    if s12[-1] <= _RANK_TOL * max(1.0, s12[0]):
-        raise RobustControlError(
-            f"hinfsyn_verified: D12 ({p1}x{ncon}) must have full column rank (every control "
-            f"must be penalized directly); singular values {s12}"
-        )
-    if s21[-1] <= _RANK_TOL * max(1.0, s21[0]):
-        raise RobustControlError(
-            f"hinfsyn_verified: D21 ({nmeas}x{m1}) must have full row rank (every "
-            f"measurement needs its own noise); singular values {s21}"
-        )
-    eig = np.linalg.eigvals(a)
-    bad = np.abs(eig) >= 1.0 - 1e-12 if discrete else eig.real >= -1e-12
-    b2, c2 = b[:, m1:], c[p1:, :]
-    scale = max(1.0, float(np.linalg.norm(a, 1)))
-    for lam in eig[bad]:
-        shifted = a - lam * np.eye(n)
-        if np.linalg.matrix_rank(np.hstack([shifted, b2]), tol=1e-9 * scale) < n:
-            raise RobustControlError(
-                f"hinfsyn_verified: (A, B2) is not stabilizable: mode {lam:.4g} is "
-                "uncontrollable from the control inputs"
-            )
-        if np.linalg.matrix_rank(np.vstack([shifted, c2]), tol=1e-9 * scale) < n:
-            raise RobustControlError(
-                f"hinfsyn_verified: (C2, A) is not detectable: mode {lam:.4g} is "
-                "unobservable from the measurements"
-            )
+    rcond: FloatArray
 
 
 def _attempt(
     plant: control.StateSpace,
-    mats: tuple[NDArray[np.float64], ...],
+    mats: tuple[FloatArray, ...],
     nmeas: int,
     ncon: int,
     gamma: float,
@@ -220,6 +166,8 @@ def hinfsyn_verified(
 ) -> HinfResult:
     """H-infinity synthesis by verified bisection on gamma.
 
+    Long only because of its parameter docs (the body is 37 lines).
+
     Parameters
     ----------
     P : control.StateSpace
@@ -265,7 +213,7 @@ def hinfsyn_verified(
     discrete = is_discrete(P)
     if P.dt is True:
         raise RobustControlError("hinfsyn_verified: discrete plants need a numeric dt > 0")
-    _check_problem(a, b, c, d, nmeas, ncon, discrete)
+    check_problem(a, b, c, d, nmeas, ncon, discrete)
     if not 1.0 <= backoff <= 2.0 or not 0.0 < tol < 1.0:
         raise RobustControlError(
             f"hinfsyn_verified: need 1 <= backoff <= 2 and 0 < tol < 1, got {backoff}, {tol}"
@@ -287,6 +235,27 @@ def hinfsyn_verified(
         return cand
 
     hi = float(gamma_max) if gamma_max is not None else max(1.0, float(np.linalg.norm(d, 2)))
+    best, hi = _bisect(run, hi, gamma_min, tol, log)
+    final = run(backoff * hi) if backoff > 1.0 else None
+    chosen = final if final is not None else best
+    return HinfResult(
+        K=chosen.K,
+        gamma=chosen.achieved,
+        gamma_bisect=hi,
+        closed_loop=chosen.closed_loop,
+        rcond=chosen.rcond,
+        log=tuple(log),
+    )
+
+
+def _bisect(run: Callable[[float], _Candidate | None], hi: float, gamma_min: float | None,
+            tol: float, log: list[HinfAttempt]) -> tuple[_Candidate, float]:
+    """Bracket the smallest verified gamma from ``hi`` and bisect it geometrically.
+
+    Raises ``hi`` by decades until a candidate verifies, lowers ``lo`` by decades while
+    candidates verify, then bisects until ``hi / lo - 1 <= tol``. Returns the best verified
+    candidate and ``hi``, the smallest verified gamma.
+    """
     best = run(hi)
     while best is None and hi < _GAMMA_CEILING:
         hi *= 10.0
@@ -307,16 +276,7 @@ def hinfsyn_verified(
             lo = mid
         else:
             best, hi = cand, mid
-    final = run(backoff * hi) if backoff > 1.0 else None
-    chosen = final if final is not None else best
-    return HinfResult(
-        K=chosen.K,
-        gamma=chosen.achieved,
-        gamma_bisect=hi,
-        closed_loop=chosen.closed_loop,
-        rcond=chosen.rcond,
-        log=tuple(log),
-    )
+    return best, hi
 
 
 def _context(what: str, log: list[HinfAttempt]) -> str:

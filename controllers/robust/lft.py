@@ -9,7 +9,7 @@ Conventions (positive feedback, as in Zhou, Doyle & Glover):
 
 The partition sizes follow from the shape of Delta (or K): a ``q``-by-``p`` Delta takes ``p``
 outputs and feeds ``q`` inputs. Both work on ``control.StateSpace`` and constant matrices, and
-raise :class:`~testbed.errors.RobustControlError` when the loop is ill-posed
+raise :class:`~controllers.robust.errors.RobustControlError` when the loop is ill-posed
 (``I - P11 Delta(inf)`` singular).
 """
 
@@ -23,14 +23,15 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controllers.robust._types import ComplexArray, FloatArray, IntArray
 from controllers.robust.blocks import BlockStructure
-from testbed.errors import RobustControlError
+from controllers.robust.errors import RobustControlError
 
 __all__ = ["UReal", "UncertainSystem", "lft_lower", "lft_upper", "pull_delta"]
 
 _WELL_POSED_RCOND = 1e-12  # smallest reciprocal condition of I - D11 D_Delta accepted
 
-System: TypeAlias = control.StateSpace | NDArray[np.float64] | NDArray[np.complex128]
+System: TypeAlias = control.StateSpace | FloatArray | ComplexArray
 
 
 def _as_ss(x: System | ArrayLike) -> tuple[control.StateSpace, bool]:
@@ -45,8 +46,8 @@ def _as_ss(x: System | ArrayLike) -> tuple[control.StateSpace, bool]:
                       np.zeros((arr.shape[0], 0)), arr), True
 
 
-def _close(a: NDArray, b: NDArray, c: NDArray, d: NDArray, uc: NDArray[np.int_],
-           yc: NDArray[np.int_]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+def _close(a: NDArray, b: NDArray, c: NDArray, d: NDArray, uc: IntArray,
+           yc: IntArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """Close ``u[uc] = y[yc]`` on a state-space quadruple; the rest stay external."""
     ue = np.setdiff1d(np.arange(b.shape[1]), uc)
     ye = np.setdiff1d(np.arange(c.shape[0]), yc)
@@ -162,7 +163,7 @@ class UReal:
         object.__setattr__(self, "scale", scale)
 
     @property
-    def lft(self) -> NDArray[np.float64]:
+    def lft(self) -> FloatArray:
         """The 2x2 constant matrix ``M`` with ``lft_upper(M, [[delta]]) = center + scale*delta``."""
         return np.array([[0.0, 1.0], [self.scale, self.center]])
 

@@ -1,10 +1,10 @@
 """State-space hygiene for the robust-control toolkit.
 
-Every SLICOT call in :mod:`controllers.robust` goes through the validators here first:
-slycot aborts the whole Python process on a SLICOT *parameter* error (``XERBLA``), so
-shapes, finiteness and argument ranges are checked in Python before any call. Arithmetic
-failures (``info > 0``) come back as slycot exceptions and are wrapped in
-:class:`~testbed.errors.SynthesisError` by the callers.
+Every SLICOT call in :mod:`controllers.robust` goes through the validators first
+(:mod:`controllers.robust.ss_check`, re-exported here): slycot aborts the whole Python process
+on a SLICOT *parameter* error (``XERBLA``), so shapes, finiteness and argument ranges are
+checked in Python before any call. Arithmetic failures (``info > 0``) come back as slycot
+exceptions and are wrapped in :class:`~controllers.robust.errors.SynthesisError` by the callers.
 
 Functions
 ---------
@@ -25,110 +25,23 @@ import control
 import numpy as np
 import scipy.linalg as sla
 import slycot
-from numpy.typing import ArrayLike, NDArray
 
-from testbed.errors import RobustControlError, SynthesisError
+from controllers.robust._types import FloatArray
+from controllers.robust.errors import RobustControlError, SynthesisError
+from controllers.robust.ss_check import is_discrete, is_stable, poles, same_time, validate_ss
 
-FloatArray = NDArray[np.float64]
+__all__ = [
+    "balance_minimize",
+    "balred",
+    "hinf_norm",
+    "is_discrete",
+    "is_stable",
+    "poles",
+    "validate_ss",
+]
 
 _DEFAULT_MINREAL_TOL = 0.0  # SLICOT default: n*n*eps relative to the norm of [A B; C 0]
 _DEFAULT_HINF_TOL = 1e-10
-
-
-def is_discrete(sys: control.StateSpace) -> bool:
-    """Return True when ``sys`` is a discrete-time system (``dt`` is True or > 0)."""
-    dt = sys.dt
-    return dt is True or (dt is not None and not isinstance(dt, bool) and float(dt) > 0)
-
-
-def validate_ss(
-    sys: object, name: str = "system"
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Check that ``sys`` is a finite, consistently shaped ``control.StateSpace``.
-
-    Parameters
-    ----------
-    sys : control.StateSpace
-        System to check.
-    name : str
-        Name used in error messages.
-
-    Returns
-    -------
-    A, B, C, D : ndarray
-        Contiguous float64 copies, shapes ``(n, n)``, ``(n, m)``, ``(p, n)``, ``(p, m)``.
-
-    Raises
-    ------
-    RobustControlError
-        If ``sys`` is not a StateSpace, has inconsistent shapes, or holds NaN/inf.
-
-    """
-    if not isinstance(sys, control.StateSpace):
-        raise RobustControlError(
-            f"{name}: expected a control.StateSpace, got {type(sys).__name__}"
-        )
-    mats = []
-    for label, mat in zip("ABCD", (sys.A, sys.B, sys.C, sys.D), strict=True):
-        arr = np.array(mat, dtype=float, order="F", copy=True)
-        if arr.ndim != 2:
-            raise RobustControlError(f"{name}: {label} must be 2-D, got shape {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise RobustControlError(f"{name}: {label} contains NaN or inf")
-        mats.append(arr)
-    a, b, c, d = mats
-    n, m, p = a.shape[0], d.shape[1], d.shape[0]
-    expected = {"A": (n, n), "B": (n, m), "C": (p, n), "D": (p, m)}
-    for label, arr in zip("ABCD", mats, strict=True):
-        if arr.shape != expected[label]:
-            raise RobustControlError(
-                f"{name}: {label} has shape {arr.shape}, expected {expected[label]} "
-                f"for n={n} states, m={m} inputs, p={p} outputs"
-            )
-    return a, b, c, d
-
-
-def _same_time(
-    template: control.StateSpace, a: ArrayLike, b: ArrayLike, c: ArrayLike, d: ArrayLike
-) -> control.StateSpace:
-    """Build a StateSpace with the time base of ``template``."""
-    if is_discrete(template):
-        return control.StateSpace(a, b, c, d, template.dt)
-    return control.StateSpace(a, b, c, d)
-
-
-def poles(sys: control.StateSpace) -> NDArray[np.complex128]:
-    """Eigenvalues of ``sys.A`` (LAPACK ``geev`` with balancing)."""
-    a, _, _, _ = validate_ss(sys)
-    if a.shape[0] == 0:
-        return np.zeros(0, dtype=complex)
-    return np.asarray(sla.eigvals(a), dtype=complex)
-
-
-def is_stable(sys: control.StateSpace, margin: float = 0.0) -> bool:
-    """Strict stability test.
-
-    Parameters
-    ----------
-    sys : control.StateSpace
-        System to test; balance and minimize badly scaled realizations first
-        (:func:`balance_minimize`), otherwise rounding can move poles across the boundary.
-    margin : float
-        Required distance from the boundary: ``Re(p) < -margin`` [rad/s] in continuous
-        time, ``|p| < 1 - margin`` in discrete time.
-
-    Returns
-    -------
-    bool
-        True when every pole lies strictly inside the stability region.
-
-    """
-    eig = poles(sys)
-    if eig.size == 0:
-        return True
-    if is_discrete(sys):
-        return bool(np.max(np.abs(eig)) < 1.0 - margin)
-    return bool(np.max(eig.real) < -margin)
 
 
 def _residualize_fast(
@@ -196,7 +109,7 @@ def balance_minimize(
     if n == 0 or m == 0 or p == 0:
         if n and (m == 0 or p == 0):  # no input or no output: nothing is minimal
             a, b, c = np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0))
-        return _same_time(sys, a, b, c, d)
+        return same_time(sys, a, b, c, d)
     a, b, c = _tb01id(a, b, c)
     if fast_cutoff is not None and not is_discrete(sys):
         a, b, c, d = _residualize_fast(a, b, c, d, float(fast_cutoff))
@@ -215,7 +128,7 @@ def balance_minimize(
         c = np.array(cr[:p, :nr])
     if a.shape[0] > 0:
         a, b, c = _tb01id(a, b, c)
-    return _same_time(sys, a, b, c, d)
+    return same_time(sys, a, b, c, d)
 
 
 def _tb01id(
@@ -311,7 +224,7 @@ def balred(
     if method not in ("truncate", "spa"):
         raise RobustControlError(f"balred: method must be 'truncate' or 'spa', got {method!r}")
     if n == 0 or int(order) == n or m == 0 or p == 0:
-        return _same_time(sys, a, b, c, d)
+        return same_time(sys, a, b, c, d)
     dico = "D" if is_discrete(sys) else "C"
     alpha = 1.0 if dico == "D" else 0.0
     try:
@@ -328,4 +241,4 @@ def balred(
             )
     except slycot.exceptions.SlycotError as exc:
         raise SynthesisError(f"balred: SLICOT model reduction failed ({exc})") from exc
-    return _same_time(sys, ar[:nr, :nr], br[:nr, :m], cr[:p, :nr], d)
+    return same_time(sys, ar[:nr, :nr], br[:nr, :m], cr[:p, :nr], d)

@@ -21,10 +21,11 @@ from typing import Literal
 import control
 import numpy as np
 import scipy.optimize
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from controllers.robust._types import ComplexArray, FloatArray
+from controllers.robust.errors import RobustControlError, SynthesisError
 from controllers.robust.freqresp import check_omega
-from testbed.errors import RobustControlError, SynthesisError
 
 __all__ = ["UcoverResult", "ucover"]
 
@@ -54,24 +55,23 @@ class UcoverResult:
     """
 
     weight: control.StateSpace
-    rel_error: NDArray[np.float64]
-    weight_mag: NDArray[np.float64]
-    omega: NDArray[np.float64]
+    rel_error: FloatArray
+    weight_mag: FloatArray
+    omega: FloatArray
     order: int
     side: str
 
 
-def _relative_error(g0: NDArray[np.complex128], fam: NDArray[np.complex128],
-                    side: str) -> NDArray[np.float64]:
+def _relative_error(g0: ComplexArray, fam: ComplexArray, side: str) -> FloatArray:
+    """``r(w) = max_i sigma_max(E_i(j w))``, shape (nfreq,), for ``side`` "output" or "input"."""
     inv = np.linalg.pinv(g0)  # (nfreq, m, p); the true inverse when G0 is square
     diff = fam - g0[None]
     e = diff @ inv[None] if side == "output" else inv[None] @ diff
     return np.max(np.linalg.norm(e, 2, axis=(-2, -1)), axis=0)
 
 
-def _log_mag(params: NDArray[np.float64], omega: NDArray[np.float64], order: int) -> NDArray[
-    np.float64
-]:
+def _log_mag(params: FloatArray, omega: FloatArray, order: int) -> FloatArray:
+    """``log |W(j omega)|`` for ``params = [log k, log z_1.., log p_1..]`` (omega [rad/s])."""
     logk, lz, lp = params[0], params[1 : 1 + order], params[1 + order :]
     w2 = omega[:, None] ** 2
     num = 0.5 * np.log1p(w2 / np.exp(2 * lz)[None]).sum(axis=1)
@@ -79,9 +79,8 @@ def _log_mag(params: NDArray[np.float64], omega: NDArray[np.float64], order: int
     return logk + num - den
 
 
-def _weight_ss(logk: float, zeros: NDArray[np.float64], poles: NDArray[np.float64]) -> (
-    control.StateSpace
-):
+def _weight_ss(logk: float, zeros: FloatArray, poles: FloatArray) -> control.StateSpace:
+    """``W(s) = k prod_j (s / z_j + 1) / (s / p_j + 1)`` as a StateSpace (z_j, p_j [rad/s])."""
     num = np.array([1.0])
     den = np.array([1.0])
     for z, p in zip(zeros, poles, strict=True):
@@ -118,6 +117,24 @@ def ucover(
     UcoverResult
 
     """
+    w, g0, fam = _check_responses(nominal_resp, family_resp, omega, order, side)
+    rel = _relative_error(g0, fam, side)
+    if np.any(rel <= 0):
+        raise RobustControlError("the family's relative error vanishes at some frequency")
+    target = np.log(rel)
+    order = int(order)
+    x = _fit_log_weight(target, w, order)
+    x[0] += float(np.max(target - _log_mag(x, w, order))) + np.log(_COVER_MARGIN)
+    weight = _weight_ss(float(x[0]), np.exp(x[1 : 1 + order]), np.exp(x[1 + order :]))
+    mag = np.exp(_log_mag(x, w, order))
+    for arr in (rel, mag, w):
+        arr.setflags(write=False)
+    return UcoverResult(weight, rel, mag, w, order, side)
+
+
+def _check_responses(nominal_resp: ArrayLike, family_resp: ArrayLike, omega: ArrayLike,
+                     order: int, side: str) -> tuple[FloatArray, ComplexArray, ComplexArray]:
+    """Validated ``(omega, G0, family)``: shapes (nfreq,), (nfreq, p, m), (nfam, nfreq, p, m)."""
     w = check_omega(omega).copy()
     g0 = np.asarray(nominal_resp, dtype=complex)
     fam = np.asarray(family_resp, dtype=complex)
@@ -135,11 +152,11 @@ def ucover(
         raise RobustControlError(f"order must be an integer >= 0, got {order!r}")
     if not (np.all(np.isfinite(g0)) and np.all(np.isfinite(fam))):
         raise RobustControlError("responses contain NaN or infinite values")
-    rel = _relative_error(g0, fam, side)
-    if np.any(rel <= 0):
-        raise RobustControlError("the family's relative error vanishes at some frequency")
-    target = np.log(rel)
-    order = int(order)
+    return w, g0, fam
+
+
+def _fit_log_weight(target: FloatArray, w: FloatArray, order: int) -> FloatArray:
+    """Least-squares fit of :func:`_log_mag` to ``target = log r(w)``; returns a fresh copy."""
     lw = np.log(w)
     x0 = np.concatenate([[target[0]], np.linspace(lw[0], lw[-1], order + 2)[1:-1],
                          np.linspace(lw[0], lw[-1], order + 2)[1:-1] + 0.5])
@@ -154,10 +171,4 @@ def ucover(
         x = sol.x
     else:
         x = x0
-    x = x.copy()
-    x[0] += float(np.max(target - _log_mag(x, w, order))) + np.log(_COVER_MARGIN)
-    weight = _weight_ss(float(x[0]), np.exp(x[1 : 1 + order]), np.exp(x[1 + order :]))
-    mag = np.exp(_log_mag(x, w, order))
-    for arr in (rel, mag, w):
-        arr.setflags(write=False)
-    return UcoverResult(weight, rel, mag, w, order, side)
+    return x.copy()

@@ -2,8 +2,8 @@ import control
 import numpy as np
 import pytest
 
+from controllers.robust.errors import RobustControlError
 from controllers.robust.freqresp import check_omega, default_grid, freqresp_batch
-from testbed.errors import RobustControlError
 
 
 def _reference(sys: control.StateSpace, omega: np.ndarray) -> np.ndarray:

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from controllers.robust.errors import RobustControlError, SynthesisError
 from controllers.robust.hinf import hinfsyn_verified
 from controllers.robust.ss_utils import hinf_norm, is_stable
-from testbed.errors import RobustControlError, SynthesisError
 
 # seeds whose open-loop plants are unstable and where control.hinfsyn (sb10ad) goes wrong:
 # 1: its controller destabilizes the loop; 3: it reports 6.866 but the loop norm is 33.7

@@ -2,9 +2,9 @@ import control
 import numpy as np
 import pytest
 
+from controllers.robust.errors import RobustControlError
 from controllers.robust.freqresp import freqresp_batch
 from controllers.robust.lft import UncertainSystem, UReal, lft_lower, lft_upper, pull_delta
-from testbed.errors import RobustControlError
 
 OMEGA = np.logspace(-2, 2, 25)
 

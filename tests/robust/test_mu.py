@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from controllers.robust.blocks import BlockStructure
+from controllers.robust.errors import RobustControlError
 from controllers.robust.freqresp import freqresp_batch
 from controllers.robust.mu import MuBounds, mussv
-from testbed.errors import RobustControlError
 
 
 def _crandn(rng: np.random.Generator, *shape: int) -> np.ndarray:

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from controllers.robust.dk import MusynResult, musyn
+from controllers.robust.errors import RobustControlError
 from controllers.robust.examples import distillation_plant
 from controllers.robust.freqresp import freqresp_batch
 from controllers.robust.mu import mussv
 from controllers.robust.ss_utils import is_stable
-from testbed.errors import RobustControlError
 
 BLK = [[1, 0], [1, 0], [2, 2]]
 
@@ -95,7 +95,7 @@ def test_rejects_bad_arguments() -> None:
 def test_failed_later_k_step_returns_the_best_iteration(monkeypatch) -> None:
     """A K step that fails on the D-scaled plant ends the loop with the best iteration."""
     import controllers.robust.dk as dk
-    from testbed.errors import SynthesisError
+    from controllers.robust.errors import SynthesisError
 
     real = dk.hinfsyn_verified
     calls = {"n": 0}

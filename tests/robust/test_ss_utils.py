@@ -6,6 +6,7 @@ import control
 import numpy as np
 import pytest
 
+from controllers.robust.errors import RobustControlError
 from controllers.robust.ss_utils import (
     balance_minimize,
     balred,
@@ -13,7 +14,6 @@ from controllers.robust.ss_utils import (
     is_stable,
     validate_ss,
 )
-from testbed.errors import RobustControlError
 
 
 def _grid_norm(sys: control.StateSpace, w: np.ndarray) -> float:

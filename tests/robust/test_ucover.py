@@ -2,9 +2,9 @@ import control
 import numpy as np
 import pytest
 
+from controllers.robust.errors import RobustControlError
 from controllers.robust.freqresp import freqresp_batch
 from controllers.robust.ucover import ucover
-from testbed.errors import RobustControlError
 
 OMEGA = np.logspace(-3, 3, 120)
 

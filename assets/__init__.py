@@ -1,0 +1,1 @@
+"""The arm's MJCF files as package data (``testbed.arm.assets``); see README.md here."""

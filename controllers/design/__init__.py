@@ -1,1 +1,0 @@
-"""Offline synthesis for the arm: identification, uncertainty, generalized plants, designs."""

@@ -1,0 +1,159 @@
+"""What a campaign is: its spec, its chunks and the names of its files.
+
+A campaign is (scenario, controllers, runs, campaign seed, chunk size), written once to
+``DIR/campaign.json``. Run i of every controller uses the integer seed derived from child i of
+``SeedSequence(seed).spawn(runs)``, so all controllers see the same realizations. Runs are
+grouped in fixed chunks (runs [j K, (j + 1) K) of one controller); a chunk is the unit of work
+and of storage (:mod:`testbed.campaign.store`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from testbed.errors import CampaignError, ResultsFileError
+from testbed.scenarios import Scenario
+
+#: Version of the manifest and of the metadata stored in every results file.
+SCHEMA_VERSION = 1
+#: Runs per chunk when not given (lockstep batch size; see docs/campaigns.md).
+DEFAULT_CHUNK_SIZE = 200
+#: File name of the manifest inside the campaign directory.
+MANIFEST = "campaign.json"
+#: Folder of the chunk files inside the campaign directory.
+RESULTS = "results"
+#: Folder where damaged files are moved (never deleted).
+QUARANTINE = "quarantine"
+_KEYS = frozenset({"schema_version", "scenario", "controllers", "runs", "seed", "chunk_size"})
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What a campaign runs.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The experiment (resolved, stored whole in the manifest).
+    controllers : tuple of str
+        Controller names or ``.npz`` paths, as :func:`controllers.registry.make_controller`
+        takes them (on a cluster every worker must be able to resolve them).
+    runs : int
+        Runs per controller.
+    seed : int
+        Campaign seed; run i's realization seed is derived from child i of its SeedSequence.
+    chunk_size : int
+        Runs per chunk (unit of work, of batching and of storage).
+
+    Raises
+    ------
+    CampaignError
+        On repeated or missing controllers, or a count that is not an integer in range.
+
+    """
+
+    scenario: Scenario
+    controllers: tuple[str, ...]
+    runs: int
+    seed: int = 0
+    chunk_size: int = DEFAULT_CHUNK_SIZE
+
+    def __post_init__(self) -> None:
+        if not self.controllers or len(set(self.controllers)) != len(self.controllers):
+            raise CampaignError(f"controllers must be distinct and non-empty, got "
+                                f"{list(self.controllers)}")
+        for name, value, lo in (("runs", self.runs, 1), ("seed", self.seed, 0),
+                                ("chunk_size", self.chunk_size, 1)):
+            if not isinstance(value, (int, np.integer)) or value < lo:
+                raise CampaignError(f"{name} must be an integer >= {lo}, got {value!r}")
+
+    def seeds(self) -> list[int]:
+        """Realization seed of every run.
+
+        Returns
+        -------
+        list of int
+            ``runs`` 63-bit seeds, one per child of ``SeedSequence(seed).spawn(runs)``.
+
+        """
+        children = np.random.SeedSequence(self.seed).spawn(self.runs)
+        return [int(c.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)) for c in children]
+
+    def chunks(self) -> list[Chunk]:
+        """Every chunk of the campaign, controller by controller, in run order."""
+        seeds, out = self.seeds(), []
+        for ci, name in enumerate(self.controllers):
+            for j, lo in enumerate(range(0, self.runs, self.chunk_size)):
+                runs = tuple(range(lo, min(lo + self.chunk_size, self.runs)))
+                out.append(Chunk(self.scenario, name, ci, j, runs,
+                                 tuple(seeds[r] for r in runs)))
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (the manifest)."""
+        return {"schema_version": SCHEMA_VERSION, "scenario": self.scenario.to_dict(),
+                "controllers": list(self.controllers), "runs": self.runs, "seed": self.seed,
+                "chunk_size": self.chunk_size}
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "manifest") -> CampaignSpec:
+        """Rebuild from :meth:`to_dict` output, refusing anything else.
+
+        Parameters
+        ----------
+        data : Any
+            Parsed JSON.
+        where : str
+            Where ``data`` came from (a path), for the error message.
+
+        Raises
+        ------
+        ResultsFileError
+            On other keys or another schema version.
+
+        """
+        if not isinstance(data, dict) or set(data) != _KEYS:
+            found = sorted(data) if isinstance(data, dict) else type(data).__name__
+            raise ResultsFileError(f"{where}: expected keys {sorted(_KEYS)}, got {found}")
+        if data["schema_version"] != SCHEMA_VERSION:
+            raise ResultsFileError(f"{where}: schema_version {data['schema_version']!r}, "
+                                   f"expected {SCHEMA_VERSION}")
+        return cls(Scenario.from_dict(data["scenario"]), tuple(data["controllers"]),
+                   data["runs"], data["seed"], data["chunk_size"])
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Runs ``runs`` (with realization ``seeds``) of controller ``controller``: one task.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The campaign's experiment.
+    controller : str
+        Controller name or ``.npz`` path.
+    controller_index : int
+        Position of ``controller`` in the campaign's controllers.
+    index : int
+        Position of the chunk among the controller's chunks.
+    runs : tuple of int
+        Run indices, consecutive.
+    seeds : tuple of int
+        Realization seed of each run.
+
+    """
+
+    scenario: Scenario
+    controller: str
+    controller_index: int
+    index: int
+    runs: tuple[int, ...]
+    seeds: tuple[int, ...] = field(repr=False)
+
+    @property
+    def name(self) -> str:
+        """File stem of the chunk's results, ``c<controller>-<chunk>``."""
+        return f"c{self.controller_index:02d}-{self.index:05d}"

@@ -1,0 +1,270 @@
+"""The four synthesized designs: hinf, mu, dsa_mu, dsa_mu_literal (Algorithm 1 and ours).
+
+Every design is continuous-time on the identified plant (exact ZOH inverse of the N4SID model),
+then discretized at 1 ms by Tustin and stored as an LTI controller: inputs
+``tracking_error`` (q_d - q) plus, for ``dsa_mu``, the ``safety_signal``; feedforward qdot_d.
+Weights and their rationale: docs/formulation.md, section 6.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from controllers.lti_spec import LTISpec
+from controllers.mpc_model import PREDICTION_MODEL_FILE, save_prediction_model
+from controllers.robust import hinfsyn_verified, musyn
+from controllers.robust.errors import SynthesisError
+from controllers.robust.lft import lft_lower
+from controllers.robust.ucover import UcoverResult, ucover
+from testbed.arm.model import CONTROL_PERIOD_S
+from testbed.design.identify import collect_data, identify_outer_loop, plant_hash
+from testbed.design.plants import (
+    BarrierLinearization,
+    GeneralizedPlant,
+    SafetyWeights,
+    TrackingWeights,
+    mixed_sensitivity,
+    robust_tracking,
+    safety_augmented,
+    safety_augmented_literal,
+)
+from testbed.design.uncertainty import (
+    barrier_linearization,
+    barrier_residual,
+    plant_family,
+    to_continuous,
+)
+from testbed.scenarios import SCENARIOS, Scenario
+
+DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu", "dsa_mu_literal")
+#: Grid of the uncertainty cover [rad/s]: below the 1 kHz Nyquist frequency (3142 rad/s).
+COVER_GRID = np.logspace(-1, 3, 60)
+#: Order of the multiplicative cover W_I.
+COVER_ORDER = 2
+#: Activation level h_act of the safety signal [m].
+ACTIVATION_M = 0.03
+#: CBF rate alpha of the literal SAGP, psi = L_g h u + alpha h [1/s].
+LITERAL_CBF_RATE = 5.0
+
+
+@dataclass(frozen=True)
+class DesignConfig:
+    """Everything the designs are tuned by (stored in every sidecar)."""
+
+    tracking: TrackingWeights = field(
+        default_factory=lambda: TrackingWeights(low_frequency=1e-2, reference=0.01)
+    )
+    safety: SafetyWeights = field(default_factory=lambda: SafetyWeights(leak=5.0, gain=500.0))
+    activation_m: float = ACTIVATION_M
+    literal_cbf_rate: float = LITERAL_CBF_RATE
+    max_iter: int = 4
+    fit_order: int = 3
+    localization_std_m: float = 0.005
+
+
+@dataclass(frozen=True)
+class DesignContext:
+    """What every design starts from: the identified plant, its cover and the barrier."""
+
+    scenario: Scenario
+    plant_discrete: ct.StateSpace
+    plant: ct.StateSpace
+    cover: UcoverResult
+    barrier: BarrierLinearization
+    plant_hash: str
+
+    @property
+    def cover_weight(self) -> ct.TransferFunction:
+        """W_I(s) as a transfer function."""
+        return ct.ss2tf(self.cover.weight)
+
+
+def prepare(scenario: Scenario | None = None) -> DesignContext:
+    """Identify the plant, cover the +-20 % family, linearize the barrier."""
+    scenario = scenario or SCENARIOS.get("paper")
+    plant_d = identify_outer_loop(collect_data())
+    family = plant_family(plant_d, scenario, COVER_GRID, spread=scenario.uncertainty.spread)
+    cover = ucover(family.nominal, family.responses, COVER_GRID, order=COVER_ORDER, side="input")
+    return DesignContext(
+        scenario=scenario, plant_discrete=plant_d, plant=to_continuous(plant_d), cover=cover,
+        barrier=barrier_linearization(scenario), plant_hash=plant_hash(plant_d),
+    )
+
+
+@dataclass
+class Design:
+    """A synthesized controller with the model it was certified on."""
+
+    name: str
+    generalized: GeneralizedPlant
+    K: ct.StateSpace
+    spec: LTISpec
+    closed_loop: ct.StateSpace
+    omega: np.ndarray
+    synthesis: dict[str, Any]
+
+
+def generalized_plant(name: str, ctx: DesignContext, cfg: DesignConfig) -> GeneralizedPlant:
+    """The generalized plant of design ``name``."""
+    w_i = ctx.cover_weight
+    if name == "hinf":
+        return mixed_sensitivity(ctx.plant, cfg.tracking)
+    if name == "mu":
+        return robust_tracking(ctx.plant, w_i, cfg.tracking)
+    residual = barrier_residual(ctx.scenario, cfg.activation_m, cfg.localization_std_m)
+    safety = dataclasses.replace(cfg.safety, gradient_error=residual)
+    if name == "dsa_mu":
+        return safety_augmented(ctx.plant, w_i, cfg.tracking, safety, ctx.barrier)
+    if name == "dsa_mu_literal":
+        return safety_augmented_literal(ctx.plant, w_i, cfg.tracking, safety, ctx.barrier,
+                                        cfg.literal_cbf_rate)
+    raise SynthesisError(f"unknown design {name!r}; valid: {', '.join(DESIGNS)}")
+
+
+def synthesize(name: str, ctx: DesignContext, cfg: DesignConfig | None = None,
+               verbose: bool = True) -> Design:
+    """Run the synthesis of design ``name`` and discretize the controller."""
+    cfg = cfg or DesignConfig()
+    gp = generalized_plant(name, ctx, cfg)
+    start = time.perf_counter()
+    info: dict[str, Any] = {"design": name, "blk": gp.blk, "nmeas": gp.nmeas, "ncon": gp.ncon}
+    if name == "hinf":
+        # With the reference as the only exogenous input the filter Riccati solution is Y = 0,
+        # which SLICOT reports as rcond(Y) = 0; candidates are still verified by closed-loop
+        # poles and the ab13dd norm.
+        result = hinfsyn_verified(gp.P, gp.nmeas, gp.ncon, rcond_min=0.0)
+        k = result.K
+        info.update(method="hinfsyn_verified (sb10fd bisection)", gamma=result.gamma,
+                    mu_peak=result.gamma, history=[])
+        omega = np.logspace(-2, 4, 300)
+    else:
+        if verbose:
+            print(f"D-K iteration: {name}")
+        mres = musyn(gp.P, gp.nmeas, gp.ncon, gp.blk, max_iter=cfg.max_iter,
+                     fit_order=cfg.fit_order, verbose=verbose)
+        k = mres.K
+        info.update(method="musyn (D-K, sb10fd K step, ab13md D step, sb10yd fits)",
+                    gamma=mres.gamma, mu_peak=mres.mu_peak,
+                    mu_lower_peak=float(np.max(mres.bounds.lower)),
+                    best_iteration=mres.best_iteration,
+                    history=[dataclasses.asdict(it) for it in mres.history])
+        omega = np.asarray(mres.omega)
+    info["seconds"] = time.perf_counter() - start
+    kd = ct.sample_system(k, CONTROL_PERIOD_S, method="bilinear")
+    inputs: tuple[str, ...] = ("tracking_error",)
+    params: dict[str, dict[str, float]] = {}
+    if name == "dsa_mu":
+        inputs = ("tracking_error", "safety_signal")
+        params = {"safety_signal": {"activation_m": cfg.activation_m}}
+    info.update(
+        weights=_jsonable(dataclasses.asdict(cfg)),
+        cover={"num": ctx.cover_weight.num[0][0].tolist(),
+               "den": ctx.cover_weight.den[0][0].tolist(), "order": ctx.cover.order,
+               "side": ctx.cover.side},
+        barrier={"gradient": ctx.barrier.gradient.tolist(),
+                 "direction": ctx.barrier.direction.tolist(), "q": ctx.barrier.q.tolist(),
+                 "h": ctx.barrier.h},
+        discretization=f"Tustin (bilinear), dt = {CONTROL_PERIOD_S} s",
+        continuous_order=int(k.nstates),
+    )
+    spec = LTISpec(
+        A=kd.A, B=kd.B, C=kd.C, D=kd.D, dt=CONTROL_PERIOD_S, name=name,
+        command_level="velocity", inputs=inputs, feedforward="reference_velocity",
+        input_params=params, metadata={"plant_hash": ctx.plant_hash, "synthesis": info},
+    )
+    closed = lft_lower(gp.P, k)
+    return Design(name=name, generalized=gp, K=k, spec=spec, closed_loop=closed, omega=omega,
+                  synthesis=info)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def analysis_file(directory: Path, name: str) -> Path:
+    """Path of the stored analysis model ``NAME.plant.npz``."""
+    return Path(directory) / f"{name}.plant.npz"
+
+
+def save_design(design: Design, directory: str | Path) -> list[Path]:
+    """Write NAME.npz + NAME.json (the controller) and NAME.plant.npz (what it was certified on).
+
+    NAME.plant.npz holds the continuous generalized plant P (P_A..P_D), the continuous
+    controller (K_A..K_D), the closed loop N = F_l(P, K) (N_A..N_D), the frequency grid, the BLK
+    rows and the numbers of measurements and controls: enough to recompute mu independently.
+    """
+    directory = Path(directory)
+    npz, side = design.spec.save(directory / design.name)
+    arrays: dict[str, Any] = {
+        "omega": np.asarray(design.omega, dtype=float),
+        "blk": np.asarray(design.generalized.blk, dtype=np.int64),
+        "nmeas": np.asarray(design.generalized.nmeas, dtype=np.int64),
+        "ncon": np.asarray(design.generalized.ncon, dtype=np.int64),
+    }
+    for prefix, sys in (("P", design.generalized.P), ("K", design.K), ("N", design.closed_loop)):
+        for key in "ABCD":
+            arrays[f"{prefix}_{key}"] = np.asarray(getattr(sys, key), dtype=float)
+    plant = analysis_file(directory, design.name)
+    np.savez(plant, **arrays)
+    return [npz, side, plant]
+
+
+def load_analysis(directory: str | Path, name: str) -> dict[str, Any]:
+    """Read NAME.plant.npz: systems ``P``, ``K``, ``N`` (control.StateSpace), ``omega``, ``blk``."""
+    path = analysis_file(Path(directory), name)
+    if not path.is_file():
+        raise SynthesisError(f"analysis model {str(path)!r} does not exist; run synthesize")
+    with np.load(path, allow_pickle=False) as data:
+        out: dict[str, Any] = {
+            "omega": data["omega"], "blk": data["blk"].tolist(),
+            "nmeas": int(data["nmeas"]), "ncon": int(data["ncon"]),
+        }
+        for prefix in ("P", "K", "N"):
+            out[prefix] = ct.ss(*(data[f"{prefix}_{k}"] for k in "ABCD"))
+    return out
+
+
+def synthesize_all(names: tuple[str, ...] = DESIGNS, directory: str | Path | None = None,
+                   cfg: DesignConfig | None = None, verbose: bool = True) -> dict[str, float]:
+    """Synthesize and store ``names``; returns the wall time of each stage [s]."""
+    from controllers.registry import SYNTHESIZED_DIR
+
+    unknown = [n for n in names if n not in DESIGNS]
+    if unknown:
+        raise SynthesisError(f"unknown design(s) {unknown}; valid: {', '.join(DESIGNS)}")
+    directory = Path(directory) if directory is not None else SYNTHESIZED_DIR
+    timings: dict[str, float] = {}
+    start = time.perf_counter()
+    if verbose:
+        print("identifying the outer loop, covering the +-20 % family ...", flush=True)
+    ctx = prepare()
+    model_path = save_prediction_model(ctx.plant_discrete, directory / PREDICTION_MODEL_FILE)
+    if verbose:
+        print(f"MPC prediction model -> {model_path}", flush=True)
+    timings["prepare"] = time.perf_counter() - start
+    for name in names:
+        t0 = time.perf_counter()
+        design = synthesize(name, ctx, cfg, verbose=verbose)
+        paths = save_design(design, directory)
+        timings[name] = time.perf_counter() - t0
+        if verbose:
+            print(f"{name}: mu peak {design.synthesis['mu_peak']:.4f}, gamma "
+                  f"{design.synthesis['gamma']:.4f}, order {design.spec.order}, "
+                  f"{timings[name]:.1f} s -> {', '.join(str(p) for p in paths)}", flush=True)
+    timings["total"] = time.perf_counter() - start
+    return timings

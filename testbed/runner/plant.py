@@ -1,0 +1,159 @@
+"""The simulated plant of one scenario realization, and the scene compiled per scenario.
+
+The scene is ``assets/arm3/scene.xml``; :func:`compile_scene` moves the obstacle and the
+reference markers to the scenario's values with ``dm_control.mjcf`` (no XML string editing).
+:func:`make_plant` returns the *simulated* model for one realization (perturbed masses and
+inertias, actuator level, torque limits). Controllers never see it: they get
+:class:`testbed.arm.model.NominalArm`.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+from collections.abc import Sequence
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from testbed.arm.model import (
+    ARM_PLANE_Z,
+    JOINTS,
+    LINKS,
+    MOTORS,
+    SCENE_XML,
+    SERVOS,
+    check_timing,
+    set_command_level,
+)
+from testbed.arm.types import Array, CommandLevel
+from testbed.errors import ModelError
+from testbed.scenarios import Realization, Scenario
+
+#: Number of reference markers in scene.xml.
+N_REFERENCE_MARKERS = 36
+
+
+def reference_marker_positions(scenario: Scenario) -> Array:
+    """Marker positions on the scenario's circle, shape (36, 3) [m]."""
+    angles = 2 * np.pi * np.arange(N_REFERENCE_MARKERS) / N_REFERENCE_MARKERS
+    c, r = scenario.path.centre, scenario.path.radius
+    return np.stack(
+        [c[0] + r * np.cos(angles), c[1] + r * np.sin(angles), np.full_like(angles, ARM_PLANE_Z)],
+        axis=-1,
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def compile_scene(scenario: Scenario) -> mujoco.MjModel:
+    """Compile scene.xml with the obstacle and reference markers placed for ``scenario``.
+
+    The result is cached per scenario; callers that modify it must copy it first
+    (:func:`make_plant` does).
+    """
+    from dm_control import mjcf
+
+    root = mjcf.from_path(str(SCENE_XML))
+    obstacle = root.find("body", "obstacle")
+    if obstacle is None:
+        raise ModelError(f"{SCENE_XML} has no body named 'obstacle'")
+    cx, cy = scenario.obstacle_centre
+    obstacle.pos = [cx, cy, ARM_PLANE_Z]
+    radius = scenario.obstacle.radius
+    obstacle.find("geom", "obstacle_visual").size = [radius, 0.1]
+    obstacle.find("geom", "safety_ring").size = [radius + scenario.obstacle.safety_distance, 0.001]
+    for i, pos in enumerate(reference_marker_positions(scenario)):
+        marker = root.find("site", f"ref_{i:02d}")
+        if marker is None:
+            raise ModelError(f"{SCENE_XML} has no reference marker site 'ref_{i:02d}'")
+        marker.pos = pos
+    model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+    check_timing(model)
+    return model
+
+
+def make_plant(
+    scenario: Scenario, realization: Realization, level: CommandLevel
+) -> mujoco.MjModel:
+    """The simulated plant for one realization: a private copy of the scene model.
+
+    Link masses and the diagonal rotational inertias of links 1..3 are scaled by the
+    realization's factors; torque limits and saturation follow ``scenario.actuation``.
+    """
+    model = copy.deepcopy(compile_scene(scenario))
+    for i, link in enumerate(LINKS):
+        body = model.body(link)
+        body.mass[:] = body.mass * realization.mass_scale[i]
+        body.inertia[:] = body.inertia * realization.inertia_scale[i]
+    set_command_level(model, level)
+    limits = np.asarray(scenario.actuation.torque_limits)
+    for names in (SERVOS, MOTORS):
+        for i, name in enumerate(names):
+            act = model.actuator(name)
+            act.forcerange[:] = (-limits[i], limits[i])
+            act.forcelimited[:] = int(scenario.actuation.saturate)
+    for i, name in enumerate(MOTORS):
+        act = model.actuator(name)
+        act.ctrlrange[:] = (-limits[i], limits[i])
+        act.ctrllimited[:] = int(scenario.actuation.saturate)
+    return model
+
+
+def batch_plant(scenario: Scenario, realizations: Sequence[Realization], level: CommandLevel,
+                nthread: int = 0) -> tuple[mujoco.MjModel, mujoco.batch.Batch]:
+    """The plants of N realizations as one ``mujoco.batch.Batch``, and the base model.
+
+    ``make_plant`` scales the links' masses and inertias of the scene; the same products are
+    formed here without a model copy per run (``Batch.expand``), and checked against
+    ``make_plant`` on the first runs (any other per-run change there falls back to
+    ``make_plant`` for every run).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The experiment.
+    realizations : sequence of Realization
+        One per run.
+    level : {"velocity", "torque"}
+        The command level (which actuators are on).
+    nthread : int
+        Physics threads of the batch (0: every CPU).
+
+    Returns
+    -------
+    base : mujoco.MjModel
+        ``make_plant`` of the first realization (names, actuators, timestep).
+    batch : mujoco.batch.Batch
+        N simulations with each run's masses and inertias.
+
+    """
+    scene = compile_scene(scenario)
+    ids = [scene.body(link).id for link in LINKS]
+
+    def scaled(r: Realization) -> tuple[Array, Array]:
+        mass, inertia = scene.body_mass.copy(), scene.body_inertia.copy()
+        for i, b in enumerate(ids):
+            mass[b] = scene.body_mass[b] * r.mass_scale[i]
+            inertia[b] = scene.body_inertia[b] * r.inertia_scale[i]
+        return mass, inertia
+
+    checked = [make_plant(scenario, r, level) for r in realizations[:2]]
+    fields = [scaled(r) for r in realizations]
+    same = all(np.array_equal(p.body_mass, f[0]) and np.array_equal(p.body_inertia, f[1])
+               for p, f in zip(checked, fields, strict=False))
+    if not same:
+        plants = [make_plant(scenario, r, level) for r in realizations]
+        fields = [(p.body_mass.copy(), p.body_inertia.copy()) for p in plants]
+    base = checked[0]
+    if [base.joint(j).qposadr[0] for j in JOINTS] != [0, 1, 2] or (base.nq, base.nv) != (3, 3):
+        raise ModelError("the arm's joints must be the model's only dofs")
+    batch = mujoco.batch.Batch(base, len(fields), nthread=nthread)
+    mass, inertia = batch.expand("body_mass"), batch.expand("body_inertia")
+    for i, (m, j) in enumerate(fields):
+        mass[i], inertia[i] = m, j
+    # make_plant leaves derived constants (subtree masses, invweight0) nominal unless it runs
+    # mj_setConst; the batch follows whichever it does.
+    if any(not np.array_equal(p.body_subtreemass, scene.body_subtreemass) for p in checked):
+        batch.set_const()
+    return base, batch

@@ -1,0 +1,1 @@
+"""The study: comparison, claims ledger, figures, report and the one-command reproduction."""

@@ -1,0 +1,130 @@
+"""How the study writes numbers, verdicts and JSON: one version for the ledger, Markdown, report.
+
+The ledger's text goes into ``numbers.json``, so these functions are part of the study's
+deterministic output: change one and the reference numbers change.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from testbed.study.paper import VALUE_TOLERANCE
+
+#: Verdicts of the claims ledger.
+HOLDS, DOES_NOT_HOLD, NOT_COMPARABLE = "holds", "does not hold", "not comparable"
+#: What a missing value is written as.
+MISSING = "-"
+
+
+def number(v: Any, scale: float = 1.0, digits: int = 3) -> str:
+    """A table cell: ``v * scale`` to ``digits`` significant digits.
+
+    Parameters
+    ----------
+    v : float, int, bool, str or None
+        The value, in SI units (metres, seconds, a fraction) or already text.
+    scale : float
+        Factor to the unit of the column, e.g. 1e3 for [mm] from [m], 100 for [%] or [cm].
+    digits : int
+        Significant digits (``g`` format, so trailing zeros are dropped).
+
+    Returns
+    -------
+    str
+        ``"-"`` for None, ``"yes"`` / ``"no"`` for a bool, a string unchanged, otherwise the
+        scaled number.
+
+    """
+    if v is None:
+        return MISSING
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, str):
+        return v
+    return f"{v * scale:.{digits}g}"
+
+
+def mm(v: float | None) -> str:
+    """A length [m] as millimetres with two decimals, e.g. ``"8.03 mm"``; ``"-"`` for None."""
+    return MISSING if v is None else f"{1e3 * v:.2f} mm"
+
+
+def cm(v: float | None) -> str:
+    """A signed distance [m] as centimetres with sign and two decimals, e.g. ``"+1.52 cm"``."""
+    return MISSING if v is None else f"{1e2 * v:+.2f} cm"
+
+
+def robust_stability(row: Mapping[str, Any]) -> str:
+    """The robust-stability cell of Table IV for one row of ``comparison["robustness"]``.
+
+    Parameters
+    ----------
+    row : Mapping
+        ``robust_stability`` (bool, or None when not analysed), ``common_rs_mu_peak``
+        (RS mu peak [-] on the common model), ``design`` and ``note``.
+
+    Returns
+    -------
+    str
+        ``"yes, RS mu 0.812"`` (mu peak to three decimals; mu_cbf adds that only its linear
+        part is analysed), or the row's note when it was not analysed.
+
+    """
+    if row.get("robust_stability") is None:
+        return str(row.get("note", MISSING))
+    peak = row.get("common_rs_mu_peak")
+    extra = " (linear part mu; filter not analysed)" if row["design"] == "mu_cbf" else ""
+    text = MISSING if peak is None else f"{peak:.3f}"
+    return f"{'yes' if row['robust_stability'] else 'no'}, RS mu {text}{extra}"
+
+
+def holds(condition: bool) -> str:
+    """The verdict of an ordering or bound claim: ``"holds"`` or ``"does not hold"``."""
+    return HOLDS if condition else DOES_NOT_HOLD
+
+
+def value_holds(ours: float, paper: float, tolerance: float = VALUE_TOLERANCE) -> str:
+    """The verdict of a value claim: ours within ``tolerance`` [-, relative] of the paper's.
+
+    Parameters
+    ----------
+    ours, paper : float
+        Our measurement and the paper's number, in the same unit.
+    tolerance : float
+        Relative tolerance [-] (default :data:`~testbed.study.paper.VALUE_TOLERANCE`, 20 %).
+
+    Returns
+    -------
+    str
+        ``"holds"`` when ``|ours - paper| <= tolerance |paper|``, else ``"does not hold"``.
+
+    """
+    return holds(abs(ours - paper) <= tolerance * abs(paper))
+
+
+def jsonable(value: Any, *, strict: bool = False) -> Any:
+    """``default=`` of :func:`json.dumps`: numpy arrays and scalars as Python lists and numbers.
+
+    Parameters
+    ----------
+    value : Any
+        What :mod:`json` cannot write itself.
+    strict : bool
+        True: raise :class:`TypeError` for anything that is not array-like (the comparison's
+        JSON); False: write it as ``str(value)`` (the report's files, e.g. paths).
+
+    Returns
+    -------
+    Any
+        ``value.tolist()`` (arrays, numpy scalars), ``value.item()``, or ``str(value)``.
+
+    """
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if hasattr(value, "item"):
+        return value.item()
+    if strict:
+        raise TypeError(f"not JSON serializable: {type(value).__name__}")
+    return str(value)
+

@@ -1,0 +1,80 @@
+"""The claims ledger of the comparison study: one entry per claim of the abstract and Sec. V.
+
+Verdict rules, fixed for every claim: a *value* claim holds when ours is within
+``VALUE_TOLERANCE`` (20 %) of the paper's; an *ordering* claim (A better than B) holds when the
+ordering holds in our measurement; a *bound* claim holds when the bound is satisfied. "not
+comparable" says why the number cannot be set beside ours (a quantity we do not have, a
+definition that differs, a tie that the metric cannot break).
+
+The claims live by subject in :mod:`~testbed.study.ledger.safety` (Tables II, III),
+:mod:`~testbed.study.ledger.tracking` (Table IV, Fig. 9) and
+:mod:`~testbed.study.ledger.monte_carlo` (Table V); :data:`CLAIMS` lists them in the ledger's
+order. :func:`render_markdown` writes ``comparison.md``; the paper's numbers are in
+:mod:`testbed.study.paper`.
+"""
+
+from __future__ import annotations
+
+from testbed.study.ledger import monte_carlo, safety, tracking
+from testbed.study.ledger.judge import Claims, Comparison, Entry
+from testbed.study.ledger.markdown import render_markdown
+from testbed.study.paper import (
+    DEGRADATION_RESOLUTION,
+    PAPER_TABLE_II,
+    PAPER_TABLE_III,
+    PAPER_TABLE_IV,
+    PAPER_TABLE_V,
+    SAFE_SET,
+    VALUE_TOLERANCE,
+)
+
+__all__ = ["CLAIMS", "DEGRADATION_RESOLUTION", "PAPER_TABLE_II", "PAPER_TABLE_III",
+           "PAPER_TABLE_IV", "PAPER_TABLE_V", "SAFE_SET", "VALUE_TOLERANCE", "Entry",
+           "build_ledger", "render_markdown"]
+
+#: Every claim family, in the ledger's order (each: comparison dict -> its entries).
+CLAIMS: tuple[Claims, ...] = (
+    monte_carlo.rmse_reduction_vs_cbf,
+    safety.positive_margin,
+    safety.table_ii_min_h,
+    safety.table_ii_verdicts,
+    safety.min_h_ordering,
+    safety.mu_peak_drop,
+    safety.table_iii_mu_peaks,
+    safety.mu_cbf_not_analysed,
+    safety.hinf_norm_ordering,
+    safety.robust_stability,
+    tracking.lowest_rmse,
+    tracking.smallest_max_error,
+    tracking.shortest_settling,
+    tracking.lowest_degradation,
+    tracking.ctc_worst,
+    tracking.rmse_ordering,
+    tracking.cbf_improves_mu,
+    monte_carlo.table_v_rmse,
+    monte_carlo.rmse_vs_best_baseline,
+    monte_carlo.min_clearance,
+    monte_carlo.cpu_time,
+    monte_carlo.shortest_cpu_time,
+    monte_carlo.success_rate,
+    tracking.smoother_than_cbf,
+    tracking.cbf_chatter,
+)
+
+
+def build_ledger(r: Comparison) -> list[Entry]:
+    """One entry per claim of the abstract and Sec. V (verdict rules: module docstring).
+
+    Parameters
+    ----------
+    r : Comparison
+        The comparison dict of :func:`testbed.study.compare.run_study` (``controllers``,
+        ``single``, ``table_v``, ``robustness``, ``cpu_single_run``, ``definitions``, ``runs``).
+
+    Returns
+    -------
+    list of Entry
+        The ledger rows, in the order of :data:`CLAIMS`.
+
+    """
+    return [e for claims in CLAIMS for e in claims(r)]

@@ -1,0 +1,131 @@
+"""What one reproduction is: its options, what it produced, and where it writes them.
+
+Shared by :mod:`testbed.study.reproduce` (which fills a :class:`Reproduction` stage by stage)
+and :mod:`testbed.study.report` (which writes it out), so that neither imports the other's
+module for these.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from testbed.scenarios import Scenario
+
+#: Monte Carlo runs per controller (Table V: 1000).
+DEFAULT_RUNS = 1000
+#: Length of every scenario in ``--quick`` mode [s] (covers the obstacle arc, 1.54-2.46 s).
+QUICK_DURATION_S = 2.5
+#: Disturbance window in ``--quick`` mode [s], and the settling window after it.
+QUICK_DISTURBANCE_S = (1.0, 2.0)
+#: Video frame rate [1/s]: default and ``--quick``.
+DEFAULT_FPS, QUICK_FPS = 30.0, 10.0
+#: Video panel (width, height) [px]: default and ``--quick``.
+DEFAULT_SIZE, QUICK_SIZE = (640, 480), (160, 120)
+#: Subdirectories of the report.
+FIGURES, VIDEOS, COMPARISON, ROBUSTNESS = "figures", "videos", "comparison", "robustness"
+
+
+@dataclass(frozen=True)
+class ReproduceConfig:
+    """Options of one reproduction (the command line's, see :func:`~.reproduce.add_command`).
+
+    Attributes
+    ----------
+    out : Path
+        Report directory.
+    runs : int
+        Monte Carlo runs per controller.
+    quick : bool
+        The small version for tests (module :mod:`testbed.study.reproduce`).
+    fps : float or None
+        Video frame rate [1/s]; None: 30, quick 10.
+    size : tuple of int or None
+        Video panel (width, height) [px]; None: 640 x 480, quick 160 x 120.
+    seed : int
+        Run and campaign seed.
+    controllers : tuple of str or None
+        Controller names; None: the paper's (:data:`testbed.study.compare.PAPER_CONTROLLERS`).
+    workers : int or None
+        Monte Carlo process-pool size.
+    progress : bool
+        Progress output on stderr.
+
+    """
+
+    out: Path
+    runs: int = DEFAULT_RUNS
+    quick: bool = False
+    fps: float | None = None
+    size: tuple[int, int] | None = None
+    seed: int = 0
+    controllers: tuple[str, ...] | None = None
+    workers: int | None = None
+    progress: bool = False
+
+    @property
+    def video_fps(self) -> float:
+        """Frame rate of the videos [1/s]."""
+        return self.fps if self.fps is not None else (QUICK_FPS if self.quick else DEFAULT_FPS)
+
+    @property
+    def video_size(self) -> tuple[int, int]:
+        """(width, height) of one video panel [px]."""
+        return self.size if self.size is not None else (
+            QUICK_SIZE if self.quick else DEFAULT_SIZE)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form, with the resolved fps [1/s] and size [px]."""
+        d = dataclasses.asdict(self)
+        d.update(out=str(self.out), fps=self.video_fps, size=list(self.video_size),
+                 controllers=None if self.controllers is None else list(self.controllers))
+        return d
+
+
+@dataclass
+class Reproduction:
+    """What a reproduction produced (also written to ``reproduce.json`` / ``numbers.json``).
+
+    Attributes
+    ----------
+    config : ReproduceConfig
+        Its options.
+    scenario : Scenario
+        The scenario of the comparison, videos and figures (``paper``, or its quick variant).
+    controllers : tuple of str
+        The controllers of the study.
+    stages_s : dict
+        Wall time of each stage [s].
+    synthesized : list of str
+        Designs synthesized by this reproduction (their files were missing).
+    scenarios : dict
+        {scenario: {controller: metrics of one seeded run}}.
+    comparison : dict
+        The dict of :func:`testbed.study.compare.run_study` (ledger included).
+    mc_rows : list of dict
+        The Monte Carlo campaign's rows of the study's controllers.
+    robustness : dict
+        The output of :func:`testbed.design.analysis.analyze` (Table III, Fig. 8).
+    videos : dict
+        {name: path (relative to ``config.out``), frames, size [px], fps [1/s]}.
+    run_metrics : dict
+        {controller: metrics of the recorded run the figures are drawn from}.
+    figures : dict
+        {figure name: :class:`testbed.study.figures.FigureFiles`}.
+
+    """
+
+    config: ReproduceConfig
+    scenario: Scenario
+    controllers: tuple[str, ...]
+    stages_s: dict[str, float] = field(default_factory=dict)
+    synthesized: list[str] = field(default_factory=list)
+    scenarios: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    comparison: dict[str, Any] = field(default_factory=dict)
+    mc_rows: list[dict[str, Any]] = field(default_factory=list)
+    robustness: dict[str, Any] = field(default_factory=dict)
+    videos: dict[str, dict[str, Any]] = field(default_factory=dict)
+    run_metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
+    figures: dict[str, Any] = field(default_factory=dict)
