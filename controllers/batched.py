@@ -157,6 +157,7 @@ class BatchedLTI(BatchPolicy):
         self._z = [np.zeros((n, max(self._width, self._n + 3))) for _ in range(2)]
         self._blocks = [slice(lo, lo + _GEMM_ROWS) for lo in range(0, n, _GEMM_ROWS)]
         self._flip = 0
+        self._aw_gain_t: Array | None = None  # L^T of back_calculate, built on first use
 
     def reset(self, contexts: Sequence[ControllerContext]) -> None:  # noqa: D102
         super().reset(contexts)
@@ -188,6 +189,19 @@ class BatchedLTI(BatchPolicy):
         for rows in self._blocks:
             np.matmul(z[rows, : self._width], self._ht, out=out[rows, : n + 3])
         return out[:, n : n + 3]
+
+    def back_calculate(self, u_applied: Array) -> None:
+        """Anti-windup for N runs: x+ += (u_applied - u_nom) L^T, after :meth:`step`.
+
+        The same correction as :meth:`controllers.lti.LTIController.back_calculate`
+        (L = B_e D_e^-1, derivation there), row by row; ``u_applied`` (N, 3) [rad/s].
+        """
+        if self._aw_gain_t is None:
+            gain = self._template.back_calculation_gain  # type: ignore[attr-defined]
+            self._aw_gain_t = np.ascontiguousarray(gain.T)
+        out, n = self._z[self._flip], self._n  # x+ and u_nom of the last step
+        for rows in self._blocks:  # row blocks, as in step (OpenBLAS threads stay asleep)
+            out[rows, :n] += (u_applied[rows] - out[rows, n : n + 3]) @ self._aw_gain_t
 
     def _write_each(self, group: str, params: dict[str, float], k: int, meas: Array,
                     out: Array) -> None:

@@ -17,6 +17,10 @@ duality-gap check on) and its answer is compared with :func:`project_halfspace_b
 projection; a disagreement beyond ``tol`` is counted and the exact answer is used. If the
 half-space misses the box the problem is infeasible: that is counted and the box point that
 maximizes a . u is returned (the limit of the exact-penalty problem as the penalty grows).
+
+Batched. :meth:`CBFFilter.batched` runs N filters in lockstep
+(:class:`controllers.cbf_batched.BatchedCBF`) with the exact projection only, no QP; the
+verified QP path stays this single filter's (and is the tests' oracle).
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ import numpy as np
 from qpsolvers import Problem, solve_problem
 
 from controllers.base import Controller, ControllerContext, Observation
+from controllers.batched import BatchPolicy, LoopedPolicy, batched_policy, copies
+from controllers.cbf_batched import BatchedCBF
 from testbed.arm.kinematics import Barrier
 from testbed.arm.types import Array
 from testbed.errors import ControllerError, FilterSolveError
@@ -168,6 +174,8 @@ class CBFFilter(Controller):
         Intersect the box with qdot +- tau_max / kv, the servo's unsaturated range.
     tol : float
         Disagreement tolerance between QP and exact projection [rad/s].
+    anti_windup : bool
+        Hand each filtered command back to ``nominal.back_calculate(u)`` (``mu_cbf_aw``).
     name : str, optional
         Controller name (default ``NOMINAL_cbf``).
 
@@ -184,6 +192,7 @@ class CBFFilter(Controller):
         always_solve: bool = False,
         torque_aware: bool = False,
         tol: float = DEFAULT_TOLERANCE,
+        anti_windup: bool = False,
         name: str | None = None,
     ) -> None:
         if nominal.command_level != "velocity":
@@ -194,11 +203,14 @@ class CBFFilter(Controller):
         for value, label in ((gamma, "gamma"), (tol, "tol")):
             if not (np.isfinite(value) and value > 0):
                 raise ControllerError(f"{label} must be positive and finite, got {value!r}")
+        if anti_windup and not callable(getattr(nominal, "back_calculate", None)):
+            raise ControllerError(f"anti_windup: {nominal.name!r} has no back_calculate(u)")
         if not (np.isfinite(distance_margin) and distance_margin >= 0):
             raise ControllerError(f"distance_margin must be >= 0 [m], got {distance_margin!r}")
         self.nominal = nominal
         self.gamma, self.distance_margin, self.tol = float(gamma), float(distance_margin), tol
         self.always_solve, self.torque_aware = always_solve, torque_aware
+        self.anti_windup = anti_windup
         self.name = name or f"{nominal.name}_cbf"
         self.stats = FilterStats()
         self._barrier: Barrier | None = None
@@ -265,9 +277,24 @@ class CBFFilter(Controller):
         d = u - u_nom
         corr = math.sqrt(float(d @ d))
         self.stats.correction_sum += corr
-        if corr > self.stats.correction_max:
-            self.stats.correction_max = corr
+        self.stats.correction_max = max(self.stats.correction_max, corr)
 
     def step(self, obs: Observation) -> Array:
-        """Filtered velocity command [rad/s]."""
-        return self.filter(np.array(self.nominal.step(obs), dtype=float), obs.q, obs.qdot)
+        """Filtered velocity command [rad/s] (handed back to the nominal with anti-windup)."""
+        u = self.filter(np.array(self.nominal.step(obs), dtype=float), obs.q, obs.qdot)
+        if self.anti_windup:
+            self.nominal.back_calculate(u)  # type: ignore[attr-defined]
+        return u
+
+    def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
+        """N filters in lockstep: the nominal's own batched policy + the exact projection.
+
+        :class:`~controllers.cbf_batched.BatchedCBF` never calls the QP (within ``tol`` of this
+        filter); ``always_solve``, or anti-windup without a batched ``back_calculate``, loops.
+        """
+        nominal = None if self.always_solve else batched_policy(self.nominal, n, nthread=nthread)
+        if nominal is None or (self.anti_windup and not hasattr(nominal, "back_calculate")):
+            return LoopedPolicy([copies(self)() for _ in range(n)])
+        return BatchedCBF(nominal, n, gamma=self.gamma, distance_margin=self.distance_margin,
+                          torque_aware=self.torque_aware, anti_windup=self.anti_windup,
+                          name=self.name)

@@ -3,7 +3,8 @@
 The controller itself is data: :class:`controllers.lti_spec.LTISpec`, read from ``NAME.npz``
 and its JSON sidecar by :func:`controllers.lti_spec.load_lti` (schema there). The executor
 stacks ``G = [[A, B], [C, D]]`` once and updates ``[x+; u] = G [x; y]`` with one matrix
-product into preallocated buffers each step.
+product into preallocated buffers each step. :meth:`LTIController.back_calculate` (anti-windup)
+makes the state consistent with a command changed after the step (a safety filter, a clip).
 """
 
 from __future__ import annotations
@@ -18,6 +19,11 @@ from controllers.lti_spec import LTISpec
 from controllers.measurements import MEASUREMENTS, RowSource, Writer
 from testbed.arm.types import Array
 from testbed.errors import ControllerError
+
+#: The input group that back-calculation corrects: the error channel of the command.
+ERROR_CHANNEL = "tracking_error"
+#: Largest condition number of the error channel's feedthrough D_e accepted for D_e^-1.
+_MAX_FEEDTHROUGH_COND = 1e8
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,9 @@ class LTIController(Controller):
         self._rows = np.zeros((0, 0))
         self._flip = 0
         self._context: ControllerContext | None = None
+        self._aw_gain: Array | None = None
+        self._aw_delta = np.zeros(3)
+        self._aw_dx = np.zeros(n)
 
     def __reduce__(self) -> tuple[type, tuple[LTISpec]]:
         """Copies and pickles are rebuilt from the spec (fresh buffers, not yet reset).
@@ -151,6 +160,79 @@ class LTIController(Controller):
             write(obs, ctx, nl[lo:hi], params)
         np.dot(self._H, z, out=out)
         return u
+
+    @property
+    def next_state(self) -> Array:
+        """The state x [-] the next :meth:`step` will use (read-only view)."""
+        x = self._buffers[self._flip][: self._n]
+        x.setflags(write=False)
+        return x
+
+    @property
+    def back_calculation_gain(self) -> Array:
+        """L = B_e D_e^-1 (order, 3) [state units per rad/s]: see :meth:`back_calculate`.
+
+        B_e, D_e are the columns of B and D of the error channel (``tracking_error``).
+
+        Raises
+        ------
+        ControllerError
+            If the spec has no ``tracking_error`` input, or D_e is singular.
+
+        """
+        if self._aw_gain is not None:
+            return self._aw_gain
+        spec = self.spec
+        if ERROR_CHANNEL not in spec.inputs:
+            raise ControllerError(f"{self.name}: back-calculation needs a {ERROR_CHANNEL!r} "
+                                  f"input, the inputs are {spec.inputs}")
+        lo = sum(MEASUREMENTS[g].size for g in spec.inputs[: spec.inputs.index(ERROR_CHANNEL)])
+        cols = slice(lo, lo + MEASUREMENTS[ERROR_CHANNEL].size)
+        d_e, b_e = spec.D[:, cols], spec.B[:, cols]
+        if not np.linalg.cond(d_e) < _MAX_FEEDTHROUGH_COND:
+            raise ControllerError(f"{self.name}: the feedthrough of {ERROR_CHANNEL!r} is "
+                                  "singular; back-calculation needs D_e^-1")
+        gain: Array = np.asarray(np.linalg.solve(d_e.T, b_e.T).T, dtype=float)  # B_e D_e^-1
+        gain.setflags(write=False)
+        self._aw_gain = gain
+        return gain
+
+    def back_calculate(self, u_applied: Array) -> None:
+        """Anti-windup: make the state consistent with the command actually applied.
+
+        Call it after :meth:`step`, with the command that went out instead of its output.
+        With the other inputs y_o and the feedforward held, the step computed
+
+            x+ = A x + B_e e + B_o y_o,     u_nom = C x + D_e e + D_o y_o + ff.
+
+        The error that would have produced ``u_applied`` from the same x, y_o and ff is
+        e* = e + D_e^-1 (u_applied - u_nom); updating with e* instead of e gives
+
+            x+ = A x + B_e e + B_o y_o + B_e D_e^-1 (u_applied - u_nom),
+
+        so x+ is corrected in place by L (u_applied - u_nom), L = :attr:`back_calculation_gain`
+        (exactly zero when u_applied = u_nom). While the command is held at u_a, the state runs
+        x+ = (A - L C) x + L (u_a - ff - D_o y_o) and no longer integrates the error that u_a
+        cannot remove; the eigenvalues of A - L C are the zeros of the controller from e to u.
+
+        ``mu`` (sidecar: inputs ``tracking_error`` only, feedforward ``reference_velocity``):
+        no y_o, D_e = D (3 x 3, condition number 3.9), ff = qdot_d, e = q_d - q, so
+        x+ = A x + B e + B D^-1 (u_a - u_nom). Its zeros: three at z = -1 (Tustin's image of
+        s = inf), the slowest at -1.45 to -2.16 rad/s, which sets how long the held state takes
+        to unload after the hold (the ~2 mm, ~0.45 s tail in tests/test_antiwindup.py).
+
+        Parameters
+        ----------
+        u_applied : array (3,)
+            The command sent for this period [rad/s].
+
+        """
+        gain = self.back_calculation_gain
+        buf = self._buffers[self._flip]  # holds x+ (next state) and u_nom of the last step
+        n = self._n
+        np.subtract(u_applied, buf[n : n + 3], out=self._aw_delta)
+        np.dot(gain, self._aw_delta, out=self._aw_dx)
+        buf[:n] += self._aw_dx
 
     def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
         """The same controller for n runs as one matrix product per step (``BatchedLTI``)."""

@@ -23,6 +23,7 @@ Sidecar schema (version 1)::
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -147,6 +148,47 @@ def controller_files(path: str | Path) -> tuple[Path, Path]:
     return path.with_name(stem + ".npz"), path.with_name(stem + ".json")
 
 
+def _read_sidecar(side: Path) -> dict[str, Any]:
+    """The sidecar's JSON object, with its required keys of the right types."""
+    try:
+        meta = json.loads(side.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ControllerError(f"{side}: sidecar is not UTF-8 text (byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
+        raise ControllerError(f"{side}: sidecar is not valid JSON: {exc}") from None
+    if not isinstance(meta, dict) or meta.get("schema_version") != SCHEMA_VERSION:
+        found = meta.get("schema_version") if isinstance(meta, dict) else type(meta).__name__
+        raise ControllerError(f"{side}: expected schema_version {SCHEMA_VERSION}, got {found!r}")
+    for key in ("name", "command_level", "dt", "inputs"):
+        if key not in meta:
+            raise ControllerError(f"{side}: sidecar lacks required key {key!r}")
+    dt = meta["dt"]
+    if isinstance(dt, bool) or not isinstance(dt, int | float) or not np.isfinite(dt) or dt <= 0:
+        raise ControllerError(f"{side}: dt must be a positive number of seconds, got {dt!r}")
+    inputs = meta["inputs"]
+    if not isinstance(inputs, list) or not all(isinstance(g, str) for g in inputs):
+        raise ControllerError(f"{side}: inputs must be a list of group names, got {inputs!r}")
+    return meta
+
+
+def _read_arrays(npz: Path) -> dict[str, Array]:
+    """A, B, C, D and dt from the .npz (no pickles), as float arrays."""
+    try:
+        with np.load(npz, allow_pickle=False) as arrays:
+            missing = [k for k in ("A", "B", "C", "D", "dt") if k not in arrays.files]
+            if missing:
+                raise ControllerError(f"{npz}: missing arrays {missing}; has {arrays.files}")
+            mats = {k: np.array(arrays[k], dtype=float) for k in ("A", "B", "C", "D", "dt")}
+    except ControllerError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        reason = str(exc) or type(exc).__name__
+        raise ControllerError(f"{npz}: not a readable .npz of numeric arrays ({reason})") from None
+    if mats["dt"].size != 1:
+        raise ControllerError(f"{npz}: dt must be one number [s], got shape {mats['dt'].shape}")
+    return mats
+
+
 def load_lti(path: str | Path) -> LTISpec:
     """Load and check ``NAME.npz`` + ``NAME.json`` (either path may be given).
 
@@ -162,24 +204,8 @@ def load_lti(path: str | Path) -> LTISpec:
     for file in (npz, side):
         if not file.is_file():
             raise ControllerError(f"controller file {str(file)!r} does not exist")
-    try:
-        meta = json.loads(side.read_text())
-    except json.JSONDecodeError as exc:
-        raise ControllerError(f"{side}: sidecar is not valid JSON: {exc}") from exc
-    if not isinstance(meta, dict) or meta.get("schema_version") != SCHEMA_VERSION:
-        found = meta.get("schema_version") if isinstance(meta, dict) else type(meta).__name__
-        raise ControllerError(f"{side}: expected schema_version {SCHEMA_VERSION}, got {found!r}")
-    for key in ("name", "command_level", "dt", "inputs"):
-        if key not in meta:
-            raise ControllerError(f"{side}: sidecar lacks required key {key!r}")
-    try:
-        with np.load(npz, allow_pickle=False) as arrays:
-            missing = [k for k in ("A", "B", "C", "D", "dt") if k not in arrays.files]
-            if missing:
-                raise ControllerError(f"{npz}: missing arrays {missing}; has {arrays.files}")
-            mats = {k: np.array(arrays[k], dtype=float) for k in ("A", "B", "C", "D", "dt")}
-    except (ValueError, OSError) as exc:
-        raise ControllerError(f"{npz}: not a readable .npz of numeric arrays: {exc}") from exc
+    meta = _read_sidecar(side)
+    mats = _read_arrays(npz)
     dt = float(mats["dt"])
     if not np.isclose(dt, float(meta["dt"]), rtol=0, atol=1e-12):
         raise ControllerError(f"{base}: dt {dt} in .npz disagrees with {meta['dt']} in sidecar")

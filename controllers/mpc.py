@@ -32,7 +32,19 @@ import numpy as np
 from proxsuite import proxqp
 
 from controllers.base import Controller, ControllerContext, Observation
-from controllers.mpc_model import QP_MU_IN, cost_matrices, dense_qp, prediction_matrices
+from controllers.batched import BatchPolicy
+from controllers.mpc_batched import BatchedMPC
+from controllers.mpc_model import (
+    QP_MU_IN,
+    ROW_UPPER,
+    StepTerms,
+    advance_servo,
+    dense_qp,
+    design,
+    obstacle_rows,
+    start_state,
+    step_terms,
+)
 from testbed.arm.types import Array
 from testbed.errors import ControllerError
 
@@ -45,8 +57,6 @@ DEFAULT_TORQUE_FRACTION = 0.9
 DEFAULT_DISTANCE_MARGIN = 0.01
 #: Exact-penalty weight on the obstacle slack [cost per m].
 DEFAULT_SLACK_PENALTY = 1e5
-#: Upper bound of the obstacle rows (unit-norm rows: |row . U| <= 3 sqrt(3 Nc) < this).
-_ROW_UPPER = 1e3
 
 
 class MPC(Controller):
@@ -114,34 +124,33 @@ class MPC(Controller):
     # ---- construction -------------------------------------------------------------------
     def reset(self, context: ControllerContext) -> None:
         """Build the prediction, the cost, both QPs and the padded reference."""
-        a, b, c = self._checked_model(context.dt)
-        self._ctx, n_p, n_c = context, self.n_p, self.n_c
-        n = 3 * n_c
-        self._a_s, self._b_s = a[:3, :3].copy(), b[:3].copy()
-        self._xs_ss = np.linalg.solve(np.eye(3) - self._a_s, self._b_s)  # x_s per unit u
-        self._phi, self._gmat = prediction_matrices(a, b, c, n_p, n_c)
-        self._g3 = self._gmat.reshape(n_p, 3, n)
-        self._hess, self._kx, self._kr, self._kv, self._kp = cost_matrices(
-            self._phi, self._gmat, n_p, n_c, self.weights)
-        self._constraints(context, c)
+        abc = self._checked_model(context.dt)
+        self._ctx, n_p, n = context, self.n_p, 3 * self.n_c
+        self.design = d = design(abc, context, n_p, self.n_c, self.weights,
+                                 self.torque_fraction, self.distance_margin,
+                                 self.linearize == "path")
+        # Rows: [0, n) deviation (u_0's bounds meet the box), [n, 2n - 3) box of u_1..u_{Nc-1},
+        # [2n - 3, 2n - 3 + Np) obstacle, unit-norm. Soft QP: one more column (s), one more row.
+        self._m_obs = m_obs = len(d.lower)
+        self._cmat = np.vstack([d.cmat, np.zeros((n_p, n))])
+        self._l = np.concatenate([d.lower, np.full(n_p, -ROW_UPPER)])
+        self._u = np.concatenate([d.upper, np.full(n_p, ROW_UPPER)])
+        # Representative obstacle rows for the preconditioner: the linearization at q_d(0).
+        q0 = np.repeat(context.reference.q[:1], n_p, axis=0)
+        grad0 = context.barrier.value_and_gradient(q0)[1]
+        self._cmat[m_obs:] = obstacle_rows(d, grad0)[0]
         self._build_qps()
-        traj = context.reference
-        pad = n_p + 1
-        self._ref_q = np.vstack([traj.q, np.repeat(traj.q[-1:], pad, axis=0)])
-        self._ref_v = np.vstack([traj.qdot, np.repeat(traj.qdot[-1:], pad, axis=0)])
         n_in = len(self._l)
-        self._plan = np.zeros(n)
+        self._plan = np.zeros((1, n))
         self._z = np.zeros(n_in)
         self._zs = np.zeros(n_in + 1)
-        self._x_s = np.zeros(3)
-        self._u_prev = np.zeros(3)
-        self._x0 = np.zeros(6)
+        self._x_s, self._u_prev = np.zeros((1, 3)), np.zeros((1, 3))
         self.last: dict[str, Array] = {}
         self._scale = np.ones(n_p)
-        self.stats = {"steps": 0, "solved": 0, "not_solved": 0, "hard_status": {},
-                      "hard_pri_res_max": 0.0,
-                      "soft_fallback": 0, "shift_fallback": 0, "violation_max_m": 0.0,
-                      "iterations_total": 0, "iterations_mean": 0.0}
+        self.stats = {
+            "steps": 0, "solved": 0, "not_solved": 0, "hard_status": {},
+            "hard_pri_res_max": 0.0, "soft_fallback": 0, "shift_fallback": 0,
+            "violation_max_m": 0.0, "iterations_total": 0, "iterations_mean": 0.0}
 
     def _checked_model(self, dt: float) -> tuple[Array, Array, Array]:
         sys = self._model
@@ -154,44 +163,15 @@ class MPC(Controller):
             raise ControllerError("MPC needs x = [x_s; q], C = [0 I] (the identified outer loop)")
         return a, b, c
 
-    def _constraints(self, context: ControllerContext, c: Array) -> None:
-        """Deviation, box and obstacle rows and their bounds (obstacle rows: at q_d(0))."""
-        n_p, n_c, dt = self.n_p, self.n_c, context.dt
-        n = 3 * n_c
-        # Deviation rows: u_0, and u_{j+1} - (q_{j+1} - q_j)/dt for j < Nc - 1.
-        q_rows = np.vstack([c, self._phi])  # q_0..q_Np from x0
-        g_rows = np.vstack([np.zeros((3, n)), self._gmat])  # ... and from U
-        self._cdev = np.eye(n) - np.vstack(
-            [np.zeros((3, n)), (g_rows[3:n] - g_rows[: n - 3]) / dt]
-        )
-        self._tdev = np.vstack([np.zeros((3, 6)), (q_rows[3:n] - q_rows[: n - 3]) / dt])
-        self._dev = self.torque_fraction * np.asarray(context.torque_limits) / np.asarray(
-            context.nominal.servo_gain
-        )
-        vlim = np.asarray(context.velocity_limits, dtype=float)
-        self._vlim = vlim
-        # Rows: [0, n) deviation (u_0's bounds meet the box), [n, 2n - 3) box of u_1..u_{Nc-1},
-        # [2n - 3, 2n - 3 + Np) obstacle, unit-norm. Soft QP: one more column (s), one more row.
-        self._m_obs = m_obs = 2 * n - 3
-        n_in = m_obs + n_p
-        self._cmat = np.vstack([self._cdev, np.eye(n)[3:], np.zeros((n_p, n))])
-        self._l, self._u = np.full(n_in, -_ROW_UPPER), np.full(n_in, _ROW_UPPER)
-        self._dev_n = np.tile(self._dev, n_c)
-        self._l[:n], self._u[:n] = -self._dev_n, self._dev_n
-        self._l[n:m_obs], self._u[n:m_obs] = np.tile(-vlim, n_c - 1), np.tile(vlim, n_c - 1)
-        # Representative obstacle rows for the preconditioner: the linearization at q_d(0).
-        q0 = np.repeat(context.reference.q[:1], n_p, axis=0)
-        self._cmat[m_obs:] = self._obstacle_rows(context.barrier.value_and_gradient(q0)[1])[0]
-
     def _build_qps(self) -> None:
         """The hard QP and the soft one (one slack on every obstacle row)."""
         n, n_in, m_obs = 3 * self.n_c, len(self._l), self._m_obs
-        self._qp = dense_qp(self._hess, self._cmat, self._l, self._u)
+        self.qp = dense_qp(self.design.hess, self._cmat, self._l, self._u)
         h_soft = np.zeros((n + 1, n + 1))
-        h_soft[:n, :n], h_soft[n, n] = self._hess, 1e-6
+        h_soft[:n, :n], h_soft[n, n] = self.design.hess, 1e-6
         self._csoft = np.zeros((n_in + 1, n + 1))
         self._csoft[:n_in, :n], self._csoft[m_obs:, n] = self._cmat, 1.0
-        self._ls, self._us = np.append(self._l, 0.0), np.append(self._u, _ROW_UPPER)
+        self._ls, self._us = np.append(self._l, 0.0), np.append(self._u, ROW_UPPER)
         self._qp_soft = dense_qp(h_soft, self._csoft, self._ls, self._us)
 
     # ---- per step -----------------------------------------------------------------------
@@ -200,53 +180,45 @@ class MPC(Controller):
         ctx = self._ctx
         if ctx is None:
             raise ControllerError("MPC.step called before reset")
-        n_p, n = self.n_p, 3 * self.n_c
+        d, qdot = self.design, obs.qdot[None]
         if obs.k == 0:
-            self._x_s = self._xs_ss @ obs.qdot
-            self._u_prev = np.array(obs.qdot, dtype=float)
-            self._plan = np.tile(obs.qdot, self.n_c)
-        x0 = self._x0
-        x0[:3], x0[3:] = self._x_s, obs.q
-        shifted = np.concatenate([self._plan[3:], self._plan[-3:]])
-        free = (self._phi @ x0).reshape(n_p, 3)  # q_j with U = 0
-        if self.linearize == "path":
-            lin_q = free + (self._gmat @ shifted).reshape(n_p, 3)
-        else:
-            lin_q = np.repeat(obs.q[None], n_p, axis=0)
-        h_bar, grad = ctx.barrier.value_and_gradient(lin_q)
-        rows, scale = self._obstacle_rows(grad)
-        self._scale[:] = scale
-        # h_bar + grad . (free_j + G_j U - lin_q_j) >= d_m, each row divided by its norm
-        offset = np.einsum("jk,jk->j", grad, lin_q - free)
-        m_obs = self._m_obs
-        self._cmat[m_obs:] = rows
-        self._l[m_obs:] = (self.distance_margin - h_bar + offset) / scale
-        centre = self._tdev @ x0
-        centre[:3] = obs.qdot
-        self._l[:n], self._u[:n] = centre - self._dev_n, centre + self._dev_n
-        np.maximum(self._l[:3], -self._vlim, out=self._l[:3])
-        np.minimum(self._u[:3], self._vlim, out=self._u[:3])
-        k = obs.k
-        r = self._ref_q[k + 1 : k + 1 + n_p].ravel()
-        v = self._ref_v[k : k + n_p].ravel()
-        g = self._kx @ x0 - self._kr @ r - self._kv @ v - self._kp @ self._u_prev
-        self._qp.update(g=g, C=self._cmat, l=self._l, u=self._u, update_preconditioner=False,
-                        mu_in=QP_MU_IN)
-        self._z[m_obs:-1] = self._z[m_obs + 1 :]  # shift the obstacle duals with the plan
-        self._qp.solve(shifted, None, self._z)
-        self._plan = np.array(self._plan_of_solve(g, shifted, obs.qdot), dtype=float)
-        u0 = self._plan[:3]
-        self.last = {"x0": x0.copy(), "plan": self._plan.copy(), "lin_q": lin_q,
-                     "h_bar": h_bar, "grad": grad, "rows": rows * scale[:, None],
-                     "lower": self._l[m_obs:] * scale}
-        self._x_s = self._a_s @ self._x_s + self._b_s @ u0
+            self._x_s, self._u_prev, self._plan = start_state(d, qdot)
+        terms = step_terms(d, ctx.barrier, obs.k, self._x_s, obs.q[None], qdot, self._plan,
+                           self._u_prev)
+        self.load_qp(terms, 0)
+        self.qp.solve()
+        self._plan[0] = self.finish_qp(terms, 0, obs.qdot)
+        u0 = self._plan[:, :3]
+        scale = terms.scale[0]
+        self.last = {"x0": terms.x0[0], "plan": self._plan[0].copy(), "lin_q": terms.lin_q[0],
+                     "h_bar": terms.h_bar[0], "grad": terms.grad[0],
+                     "rows": terms.rows[0] * scale[:, None], "lower": terms.lower_obs[0] * scale}
+        self._x_s = advance_servo(d, self._x_s, u0)
         self._u_prev = u0.copy()
-        return u0
+        return self._u_prev[0]
 
-    def _plan_of_solve(self, g: Array, shifted: Array, qdot: Array) -> Array:
-        """The hard QP's plan when solved, else the fallback's; the solver counts updated."""
+    def load_qp(self, terms: StepTerms, i: int) -> None:
+        """Write run i's rows of ``terms`` into the hard QP and warm-start it (solve next).
+
+        ``qp.solve()`` then equals ``qp.solve(shifted, None, z)``: proxsuite's warm start only
+        copies x and z into ``qp.results`` (which ``update`` has just zeroed).
+        """
+        n, m_obs = 3 * self.n_c, self._m_obs
+        self._cmat[m_obs:] = terms.rows[i]
+        self._l[m_obs:] = terms.lower_obs[i]
+        self._l[:n], self._u[:n] = terms.lower_dev[i], terms.upper_dev[i]
+        self._scale[:] = terms.scale[i]
+        self.qp.update(g=terms.g[i], C=self._cmat, l=self._l, u=self._u,
+                       update_preconditioner=False, mu_in=QP_MU_IN)
+        self._z[m_obs:-1] = self._z[m_obs + 1 :]  # shift the obstacle duals with the plan
+        res = self.qp.results
+        res.x[:] = terms.shifted[i]
+        res.z[:] = self._z
+
+    def finish_qp(self, terms: StepTerms, i: int, qdot: Array) -> Array:
+        """Run i's plan after the hard solve, else the fallback's; the solver counts updated."""
         self.stats["steps"] += 1
-        res = self._qp.results
+        res = self.qp.results
         self.stats["iterations_total"] += int(res.info.iter)
         status = res.info.status
         if status == proxqp.QPSolverOutput.PROXQP_SOLVED:
@@ -258,15 +230,9 @@ class MPC(Controller):
             self.stats["hard_status"][name] = self.stats["hard_status"].get(name, 0) + 1
             self.stats["hard_pri_res_max"] = max(self.stats["hard_pri_res_max"],
                                                  float(res.info.pri_res))
-            plan = self._fallback(g, shifted, qdot)
+            plan = self._fallback(terms.g[i], terms.shifted[i], qdot)
         self.stats["iterations_mean"] = self.stats["iterations_total"] / self.stats["steps"]
         return plan
-
-    def _obstacle_rows(self, grad: Array) -> tuple[Array, Array]:
-        """Unit-norm rows grad_j^T G_j / s_j and their norms s_j [m per rad/s]."""
-        rows = np.einsum("jk,jkn->jn", grad, self._g3)
-        scale = np.sqrt(np.einsum("jn,jn->j", rows, rows))
-        return rows / scale[:, None], scale
 
     def _fallback(self, g: Array, shifted: Array, qdot: Array) -> Array:
         """Soft QP with the exact L-inf slack penalty, else the shifted plan clipped.
@@ -274,7 +240,7 @@ class MPC(Controller):
         The slack s >= 0 relaxes every unit-norm obstacle row (s in rad/s units of the row);
         any positive weighting keeps the penalty exact for a large enough ``slack_penalty``.
         """
-        n, n_in = 3 * self.n_c, len(self._l)
+        n, n_in, d = 3 * self.n_c, len(self._l), self.design
         self._csoft[:n_in, :n] = self._cmat
         self._ls[:n_in], self._us[:n_in] = self._l, self._u
         qp = self._qp_soft
@@ -292,7 +258,16 @@ class MPC(Controller):
             self.stats["violation_max_m"] = max(self.stats["violation_max_m"], viol)
             return plan
         self.stats["shift_fallback"] += 1
-        vlim = np.tile(self._vlim, self.n_c)
+        vlim = np.tile(d.vlim, self.n_c)
         plan = np.clip(shifted, -vlim, vlim)
-        plan[:3] = np.clip(plan[:3], qdot - self._dev, qdot + self._dev)
+        plan[:3] = np.clip(plan[:3], qdot - d.dev, qdot + d.dev)
         return plan
+
+    # ---- N runs in lockstep -------------------------------------------------------------
+    def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
+        """N copies of this MPC in lockstep (:class:`controllers.mpc_batched.BatchedMPC`).
+
+        The QP data of all runs is one set of array operations (:func:`step_terms` with B = N);
+        each run keeps its own QPs, warm starts and :attr:`stats`.
+        """
+        return BatchedMPC(self, n, nthread)

@@ -13,6 +13,7 @@ from pathlib import Path
 from controllers.base import Controller
 from controllers.baselines import ComputedTorque, StaticRepulsive, VelocityPD
 from controllers.cbf import CBFFilter
+from controllers.governor import ReferenceGovernor
 from controllers.lti import LTIController
 from controllers.lti_spec import load_lti
 from controllers.mpc import MPC
@@ -42,6 +43,23 @@ def make_mu_cbf() -> CBFFilter:
     return CBFFilter(synthesized("mu"), name="mu_cbf")
 
 
+def make_mu_cbf_aw() -> CBFFilter:
+    """``mu_cbf_aw``: ``mu_cbf`` with anti-windup (the filtered command fed back to mu's state).
+
+    See :meth:`controllers.lti.LTIController.back_calculate`; ``mu_cbf`` stays the paper's
+    cascade (no feedback of the filtered command), now the ablation.
+    """
+    return CBFFilter(synthesized("mu"), anti_windup=True, name="mu_cbf_aw")
+
+
+def make_mu_proj() -> ReferenceGovernor:
+    """``mu_proj``: ``mu`` on the reference projected onto {h_believed >= m}, CBF backstop.
+
+    The backstop filter keeps h_believed >= 0 (d_m = 0); ``controllers/governor.py``.
+    """
+    return ReferenceGovernor(CBFFilter(synthesized("mu"), distance_margin=0.0, name="mu_cbf0"))
+
+
 def make_mpc() -> MPC:
     """``mpc``: linear MPC on the outer-loop model identified at synthesis."""
     return MPC(load_prediction_model(SYNTHESIZED_DIR / PREDICTION_MODEL_FILE))
@@ -54,6 +72,8 @@ BUILTIN: dict[str, Callable[[], Controller]] = {
     "mpc": make_mpc,
     "pd_cbf": make_pd_cbf,
     "mu_cbf": make_mu_cbf,
+    "mu_cbf_aw": make_mu_cbf_aw,
+    "mu_proj": make_mu_proj,
 }
 
 

@@ -23,7 +23,7 @@ from typing import Any  # noqa: E402
 from controllers.robust.errors import RobustError  # noqa: E402
 from testbed.campaign import cli as campaign_cli  # noqa: E402
 from testbed.errors import TestbedError  # noqa: E402
-from testbed.study import reproduce  # noqa: E402
+from testbed.study import frontier_cli, reproduce  # noqa: E402
 
 #: Metrics shown in the printed table, with their display unit and scale.
 _TABLE: tuple[tuple[str, str, float], ...] = (
@@ -98,6 +98,9 @@ def _parser() -> argparse.ArgumentParser:
         help="registered name, path to NAME.npz, a comma-separated list, or 'all'",
     )
     run.add_argument("--seed", type=_seed, default=0, help="realization seed (default 0)")
+    run.add_argument("--margin", type=float, default=None, metavar="M",
+                     help="the controller's safety knob [m]: h_act of a safety signal, d_m of a "
+                     "CBF filter or MPC (controllers/knobs.py)")
     run.add_argument("--out", type=Path, default=None, help="directory for metrics.json")
     run.add_argument("--video", type=Path, default=None, help="write an mp4 of the run here")
     syn = sub.add_parser("synthesize", help="identify the plant and synthesize the LTI designs")
@@ -122,6 +125,7 @@ def _parser() -> argparse.ArgumentParser:
     _scenario_options(show)
     show.add_argument("--json", action="store_true", help="as JSON (Scenario.to_dict())")
     campaign_cli.add_commands(sub)
+    frontier_cli.add_command(sub, _scenario_options)
     reproduce.add_command(sub)
     return parser
 
@@ -145,28 +149,40 @@ def _cmd_list() -> int:
     return 0
 
 
+def _with_knob(controller: Any, margin: float | None) -> Any:
+    from controllers.knobs import with_margin
+
+    return controller if margin is None else with_margin(controller, margin)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from controllers.registry import controller_names, make_controller
     from testbed.runner import simulate
     scenario = _resolve(args)
     names = controller_names() if args.controller == "all" else args.controller.split(",")
-    controllers = [make_controller(n.strip()) for n in names]  # fail before running anything
+    controllers = [_with_knob(make_controller(n.strip()), args.margin)
+                   for n in names]  # fail before running anything
     if args.video is not None and len(controllers) != 1:
         raise TestbedError("--video needs exactly one controller")
+    video_failed = False
     rows = []
     for name, controller in zip(names, controllers, strict=True):
-        if args.video is not None:
-            from testbed.media.render import record_run
-
-            result, _ = record_run(scenario, controller, args.seed, args.video)
-            print(f"video: {args.video}")
-        else:
-            result = simulate(scenario, controller, args.seed)
+        result = simulate(scenario, controller, args.seed)
         rows.append(result.metrics)
-        if args.out is not None:
+        if args.out is not None:  # the metrics are on disk before any video is attempted
             out = args.out if len(controllers) == 1 else args.out / name.strip()
             out.mkdir(parents=True, exist_ok=True)
             (out / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
+    if args.video is not None:
+        from testbed.media.render import record_run
+
+        try:  # the same seeded run again, rendered (the metrics above are kept either way)
+            record_run(scenario, _with_knob(make_controller(names[0].strip()), args.margin),
+                       args.seed, args.video)
+            print(f"video: {args.video}")
+        except (TestbedError, OSError, RuntimeError) as exc:  # RuntimeError: FFmpeg's own
+            print(f"error: video not written: {str(exc).splitlines()[0]}", file=sys.stderr)
+            video_failed = True
     print(f"scenario {scenario.name}, seed {args.seed}")
     print(format_table(rows))
     for row in rows:
@@ -174,7 +190,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"{row['controller']}: run failed: {row['failure']}")
     if args.out is not None:
         print(f"metrics written under {args.out}")
-    return 0
+    return 1 if video_failed else 0
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -227,7 +243,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = _parser().parse_args(argv)
     try:
-        for module in (campaign_cli, reproduce):
+        for module in (campaign_cli, frontier_cli, reproduce):
             if (status := module.run_command(args)) is not None:
                 return status
         if args.command == "list":

@@ -100,3 +100,93 @@ def test_cli_run_writes_metrics(tmp_path: Path, capsys) -> None:
 
     assert set(REQUIRED_KEYS) <= set(metrics)
     assert "RMSE [mm]" in capsys.readouterr().out
+
+
+def _copy_controller(tmp_path: Path, name: str = "mu") -> tuple[Path, Path]:
+    import shutil
+
+    from controllers.registry import SYNTHESIZED_DIR
+
+    npz, side = tmp_path / f"{name}.npz", tmp_path / f"{name}.json"
+    shutil.copy(SYNTHESIZED_DIR / f"{name}.npz", npz)
+    shutil.copy(SYNTHESIZED_DIR / f"{name}.json", side)
+    return npz, side
+
+
+@pytest.mark.parametrize(
+    "damage,match",
+    [
+        (lambda npz, side: npz.write_bytes(b""), "not a readable .npz"),
+        (lambda npz, side: npz.write_bytes(npz.read_bytes()[:400]), "not a readable .npz"),
+        (lambda npz, side: side.write_bytes(b"\xff\xfe{\"a\": 1}"), "not UTF-8"),
+        (lambda npz, side: side.write_text(side.read_text().replace('"dt": 0.001',
+                                                                      '"dt": "fast"')),
+         "dt must be a positive number"),
+        (lambda npz, side: side.write_text("{"), "not valid JSON"),
+    ],
+)
+def test_damaged_controller_files_get_one_line(tmp_path: Path, capsys, damage, match) -> None:
+    npz, side = _copy_controller(tmp_path)
+    damage(npz, side)
+    assert main(["run", "--scenario", "nominal", "--set", "duration=0.1", "--controller",
+                 str(npz)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and match in err, err
+
+
+@pytest.mark.parametrize(
+    "content,match",
+    [
+        (b"\xff\xfebase = 1", "not UTF-8"),
+        (b"base = [", "not valid TOML"),
+    ],
+)
+def test_bad_toml_scenario_files(tmp_path: Path, content: bytes, match: str) -> None:
+    path = tmp_path / "s.toml"
+    path.write_bytes(content)
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario_file(path)
+
+
+def test_json_scenario_missing_sections_is_refused_unless_it_names_a_base(tmp_path) -> None:
+    whole = SCENARIOS.get("paper").to_dict()
+    partial = {k: v for k, v in whole.items() if k not in ("disturbance", "uncertainty")}
+    path = tmp_path / "partial.json"
+    path.write_text(json.dumps(partial))
+    with pytest.raises(ScenarioError, match="lacks uncertainty, disturbance"):
+        load_scenario_file(path)
+    inner = dict(whole, obstacle={k: v for k, v in whole["obstacle"].items() if k != "radius"})
+    path.write_text(json.dumps(inner))
+    with pytest.raises(ScenarioError, match="obstacle.radius"):
+        load_scenario_file(path)
+    path.write_text(json.dumps({"base": "paper", "duration_s": 3.0, "settle_window_s": [0, 3]}))
+    based = load_scenario_file(path)
+    assert based.disturbance == SCENARIOS.get("paper").disturbance and based.duration_s == 3.0
+    path.write_text(json.dumps(whole))
+    assert load_scenario_file(path) == SCENARIOS.get("paper")
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "--scenario", "nominal", "--set", "duration=0.0005", "--controller", "pd"],
+    ["reproduce", "--workers", "0", "--out", "x"],
+    ["compare", "--scenario", "nominal", "--workers", "0"],
+    ["montecarlo", "--scenario", "nominal", "--controllers", "pd", "--runs", "2",
+     "--workers", "0", "--out", "x"],
+])
+def test_durations_below_one_step_and_zero_workers_are_refused(argv, capsys) -> None:
+    try:
+        status = main(argv)
+    except SystemExit as exc:  # argparse refuses the value itself
+        status = exc.code
+    assert status == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and ("control period" in err or "positive integer" in err), err
+
+
+def test_a_failed_video_keeps_the_metrics(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "o"
+    status = main(["run", "--scenario", "nominal", "--set", "duration=0.2", "--controller", "pd",
+                   "--out", str(out), "--video", "/proc/no/such/dir/run.mp4"])
+    assert status == 1
+    assert "video not written" in capsys.readouterr().err
+    assert json.loads((out / "metrics.json").read_text())["controller"] == "pd"

@@ -120,7 +120,7 @@ def test_truncated_results_file_is_an_error_with_a_recovery_path(reference: Path
     victim = out / "results" / "c01-00001.parquet"
     original = victim.read_bytes()
     victim.write_bytes(original[: len(original) // 2])
-    with pytest.raises(ResultsFileError, match=r"c01-00001.parquet is unreadable.*--resume"):
+    with pytest.raises(ResultsFileError, match=r"c01-00001.parquet fails its checksum.*--resume"):
         read_results(out)
     assert cli_main(["summarize", str(out)]) == 2
     err = capsys.readouterr().err.strip()
@@ -144,7 +144,11 @@ def test_damaged_manifest_and_foreign_files(reference: Path, tmp_path: Path) -> 
     # A chunk file copied under another chunk's name is caught, not double counted.
     parts = out / "results"
     (parts / "c00-00002.parquet").write_bytes((parts / "c00-00000.parquet").read_bytes())
-    with pytest.raises(ResultsFileError, match="does not hold the runs of chunk c00-00002"):
+    with pytest.raises(ResultsFileError, match="c00-00002.parquet fails its checksum"):
+        read_results(out)
+    # Without the manifest, the copy fails the check of the runs its name stands for.
+    (out / "campaign.json").unlink()
+    with pytest.raises(ResultsFileError, match="c00-00002.parquet has no checksum"):
         read_results(out)
 
 

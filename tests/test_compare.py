@@ -79,7 +79,9 @@ def test_success_rule_counts_each_failure_mode() -> None:
     stats = mc_stats(rows, threshold=0.020, safe_rmse=0.008, band=0.003)
     assert stats["success_rate"] == pytest.approx(1 / 6)
     assert stats["success_rate_no_collision"] == pytest.approx(2 / 6)  # h < 0 allowed
-    assert stats["failed"] == 1 and stats["diverged"] == 1
+    # a diverged run is a failed run too: out of every metric, in every rate's denominator
+    assert stats["failed"] == 2 and stats["diverged"] == 1 and stats["completed"] == 4
+    assert stats["safety_violation_rate"] == pytest.approx(2 / 6)
     assert stats["success_sensitivity"]["4"] == pytest.approx(2 / 6)  # 0.035 > 0.030
     assert stats["min_h_min_m"] == -0.01 and stats["min_clearance_min_m"] == -0.01
     failed = mc_stats([{**_row(0.0), "rmse_m": None, "min_h_m": None, "min_clearance_m": None,
@@ -140,8 +142,9 @@ def test_study_writes_tables_and_ledger(small_study) -> None:
     assert ctc["verdict"] == "not comparable" and "ctc not in this study" in ctc["reason"]
     # the single runs are the runner's numbers
     assert result["single"]["mu"]["min_h_m"] < 0 <= result["single"]["dsa_mu"]["min_h_m"]
-    assert result["robustness"]["mu_cbf"]["common_rs_mu_peak"] == pytest.approx(
-        result["robustness"]["mu"]["common_rs_mu_peak"])
+    # mu-CBF has no mu analysis of its own and does not borrow mu's
+    assert result["robustness"]["mu_cbf"]["robust_stability"] is None
+    assert result["robustness"]["mu_cbf"]["note"].startswith("not analysed")
     assert result["table_v"]["mu"]["safety_violation_rate"] == 1.0
 
 

@@ -11,6 +11,7 @@ from controllers.lti import LTIController
 from controllers.lti_spec import load_lti
 from controllers.registry import SYNTHESIZED_DIR, make_controller
 from controllers.robust.freqresp import freqresp_batch
+from controllers.robust.lft import lft_lower
 from controllers.robust.mu import mussv
 from testbed.design.designs import DESIGNS, load_analysis, prepare, save_design, synthesize
 from testbed.runner import simulate
@@ -65,11 +66,40 @@ def test_recorded_mu_matches_fresh_mussv(name: str) -> None:
     assert fresh == pytest.approx(meta["mu_peak"], rel=0.02)
 
 
-@pytest.mark.parametrize("name", ["mu", "dsa_mu"])
-def test_robust_designs_certify_mu_below_one(name: str) -> None:
-    """mu < 1 on the design's own Delta: robust stability (and performance) as stated."""
+def _claims_certificate(name: str) -> bool:
+    """The sidecar says mu < 1 on a Delta with uncertainty blocks (not only performance)."""
     meta = load_lti(SYNTHESIZED_DIR / f"{name}.npz").metadata["synthesis"]
-    assert meta["mu_peak"] < 1.0 and meta["gamma"] < 1.0
+    return meta["mu_peak"] < 1.0 and len(meta["blk"]) > 1
+
+
+#: The stored designs whose synthesis metadata claims a robust mu certificate.
+CERTIFIED = [name for name in DESIGNS if _claims_certificate(name)]
+
+
+def test_the_certified_designs_are_mu_and_dsa_mu() -> None:
+    """hinf has only the performance block; dsa_mu_literal's recorded peak is over 1."""
+    assert CERTIFIED == ["mu", "dsa_mu"]
+
+
+@pytest.mark.parametrize("name", CERTIFIED)
+def test_robust_designs_certify_mu_below_one(name: str) -> None:
+    """mu < 1 on the design's own Delta, recomputed: N = F_l(P, K), mussv on the stored grid.
+
+    Nothing is taken from the recorded peak: the closed loop is rebuilt from the stored
+    analysis model P and controller K, and its mu upper bound over the stored block structure
+    is computed afresh on the stored frequency grid (as ``scripts/inspect_controller.py``).
+    """
+    stored = load_analysis(SYNTHESIZED_DIR, name)
+    meta = load_lti(SYNTHESIZED_DIR / f"{name}.npz").metadata["synthesis"]
+    assert stored["blk"] == meta["blk"]
+    omega = np.asarray(stored["omega"], dtype=float)
+    closed = lft_lower(stored["P"], stored["K"])
+    resp = freqresp_batch(closed, omega)
+    stored_resp = freqresp_batch(stored["N"], omega)
+    assert np.max(np.abs(resp - stored_resp)) <= 1e-6 * np.max(np.abs(stored_resp))
+    peak = mussv(resp, stored["blk"], omega=omega, lower=False).peak
+    assert peak < 1.0, (name, peak)
+    assert peak == pytest.approx(meta["mu_peak"], rel=0.02) and meta["gamma"] < 1.0
 
 
 def _corner(name: str, corner: tuple[float, float, float]):

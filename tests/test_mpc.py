@@ -91,7 +91,7 @@ def test_predicted_constraint_matches_the_barrier_linearization(model) -> None:
                    for e in eye], axis=1)
     np.testing.assert_allclose(grad, fd, atol=1e-8)
     # The row values reproduce h_bar + grad . (q_j - lin_q_j) - d_m on the predicted path.
-    q_pred = (mpc._phi @ last["x0"] + mpc._gmat @ last["plan"]).reshape(-1, 3)
+    q_pred = (mpc.design.phi @ last["x0"] + mpc.design.gmat @ last["plan"]).reshape(-1, 3)
     row_value = last["rows"] @ last["plan"] - last["lower"]
     lin = h_bar + np.einsum("jk,jk->j", grad, q_pred - lin_q) - mpc.distance_margin
     np.testing.assert_allclose(row_value, lin, atol=1e-10)
@@ -103,10 +103,10 @@ def test_predicted_constraint_matches_the_barrier_linearization(model) -> None:
 def test_warm_started_solution_matches_a_cold_tight_solve(model) -> None:
     mpc = MPC(model)
     simulate(shortened("nominal", 2.0), mpc, seed=0)
-    qp = mpc._qp
+    qp = mpc.qp
     cold = proxqp.dense.QP(15, 0, len(mpc._l), False)
     cold.settings.eps_abs, cold.settings.eps_rel = 1e-11, 0.0
-    cold.init(mpc._hess, np.asarray(qp.model.g), None, None, mpc._cmat, mpc._l, mpc._u)
+    cold.init(mpc.design.hess, np.asarray(qp.model.g), None, None, mpc._cmat, mpc._l, mpc._u)
     cold.solve()
     assert cold.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
     np.testing.assert_allclose(mpc.last["plan"], cold.results.x, atol=1e-4)
@@ -115,7 +115,7 @@ def test_warm_started_solution_matches_a_cold_tight_solve(model) -> None:
 def test_soft_qp_equals_the_hard_solution_when_feasible(model) -> None:
     mpc = MPC(model)
     simulate(shortened("nominal", 2.0), mpc, seed=0)
-    g = np.asarray(mpc._qp.model.g)
+    g = np.asarray(mpc.qp.model.g)
     hard = mpc.last["plan"]
     soft = mpc._fallback(g, hard, np.zeros(3))
     assert mpc.stats["soft_fallback"] == 1

@@ -99,7 +99,7 @@ def test_unknown_key_lists_the_valid_ones() -> None:
     ("torque_limit=[60, 40, 0]", "torque_limit must be > 0"),
     ("noise.q=-1e-5", "noise.q must be >= 0"),
     ("duration=0", "duration must be > 0"),
-    ("duration=1000", "duration_s must be in"),
+    ("duration=1000", "duration_s must be a number in"),
     ("disturbance.enabled=maybe", "disturbance.enabled must be true or false"),
     ("uncertainty.mode=bogus", "uncertainty.mode must be one of"),
     ("noise", "--set needs KEY=VALUE"),

@@ -10,6 +10,7 @@ reproduction (``test_reproduce.quick_reproduction``) and the committed reference
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -21,9 +22,17 @@ from test_reproduce import REFERENCE, quick_reproduction
 
 BROWSER = next((b for b in ("chromium", "chromium-browser", "google-chrome")
                 if shutil.which(b)), None)
-pytestmark = pytest.mark.skipif(
-    BROWSER is None, reason="headless Chromium not found: install Debian's `chromium` package "
-    "(apt-get install -y chromium; .ci/run does) to run the browser checks")
+_MISSING = ("headless Chromium not found: install Debian's `chromium` package "
+            "(apt-get install -y chromium; .ci/run does) to run the browser checks")
+#: Set by .ci/run: there, a missing browser is a failure, not a skip.
+REQUIRED = os.environ.get("TESTBED_REQUIRE_BROWSER") == "1"
+pytestmark = pytest.mark.skipif(BROWSER is None and not REQUIRED, reason=_MISSING)
+
+
+@pytest.fixture(autouse=True)
+def _browser_present() -> None:
+    if BROWSER is None:
+        pytest.fail(_MISSING + " (TESTBED_REQUIRE_BROWSER=1)")
 _FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
           "--disable-component-update", "--disable-sync", "--no-first-run",
           "--hide-scrollbars", "--allow-file-access-from-files")

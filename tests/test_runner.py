@@ -128,6 +128,70 @@ def test_divergence_is_recorded_not_raised(controller: Controller, reason: str) 
     assert len(result.log.t) < 1000
 
 
+class _Kick(Controller):
+    """A torque impulse far beyond what the integrator can take, from t = 0.300 s on."""
+
+    name = "kick"
+    command_level = "torque"
+
+    def reset(self, context: ControllerContext) -> None:
+        pass
+
+    def step(self, obs: Observation) -> np.ndarray:
+        return np.array([1e30, -1e30, 1e30]) if obs.k >= 300 else np.zeros(3)
+
+
+def test_a_warned_run_keeps_its_steps_before_the_failure_and_the_true_time() -> None:
+    """MuJoCo resets a bad-acceleration state; none of that reset state may reach the log."""
+    scenario = dataclasses.replace(shortened("nominal", 1.0),
+                                   actuation=SCENARIOS.get("nominal").actuation.__class__(
+                                       saturate=False))
+    result = simulate(scenario, _Kick(), seed=0)
+    assert result.diverged and "MuJoCo warning" in result.failure, result.failure
+    assert "t = 0.300 s" in result.failure, result.failure  # the step count, not the reset clock
+    assert len(result.log.t) == 300  # every step before the kick, none after
+    reference = simulate(scenario, VelocityPD(), seed=0)  # any controller: same start
+    np.testing.assert_array_equal(result.log.t, reference.log.t[:300])
+    assert np.all(np.abs(result.log.q - result.log.q_d) < 1e-2)  # no reset state (q = q0)
+    assert result.metrics["max_error_m"] < 0.01 and not result.metrics["collision"]
+
+
+class _Unstable(Controller):
+    """Stable by itself, destabilizing in the loop: PD with the sign flipped (positive feedback
+    of the error), saturated by the servo range, so the arm drives away without NaN."""
+
+    name = "unstable"
+    command_level = "velocity"
+
+    def reset(self, context: ControllerContext) -> None:
+        pass
+
+    def step(self, obs: Observation) -> np.ndarray:
+        return obs.qdot_d - 50.0 * (obs.q_d - obs.q)
+
+
+def test_a_loop_that_stops_tracking_is_a_failed_unstable_run() -> None:
+    from testbed.runner.loop import UNSTABLE_ERROR_M
+
+    result = simulate(shortened("nominal", 2.0), _Unstable(), seed=0)
+    assert result.diverged and result.failure.startswith("unstable"), result.failure
+    error = np.linalg.norm(result.log.p_e - result.log.p_ref, axis=-1)
+    assert error[-1] > UNSTABLE_ERROR_M > error[-11]  # stopped at the first check above it
+    assert len(result.log.t) < 2000
+
+
+def test_an_empty_log_has_no_safety_verdict() -> None:
+    """A run that failed in its first step says nothing about collisions (None, not False)."""
+    from testbed.runner.log import RunLog
+    from testbed.runner.metrics import compute_metrics
+
+    shapes = {"t": (0,), "h": (0,), "clearance": (0,), "cpu_s": (0,), "p_e": (0, 2),
+              "p_ref": (0, 2)}
+    empty = RunLog(**{f: np.zeros(shapes.get(f, (0, 3))) for f in RunLog.__dataclass_fields__})
+    m = compute_metrics(empty, SCENARIOS.get("nominal"), diverged=True)
+    assert m["collision"] is None and m["safety_violation"] is None and m["rmse_m"] is None
+
+
 def test_settling_time_definition() -> None:
     t = np.arange(0, 2.0, 1e-3)
     err = np.where(t < 0.5, 0.01, 0.001)

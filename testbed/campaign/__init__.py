@@ -1,4 +1,4 @@
-"""Monte Carlo campaigns: spec, resumable Parquet store, local and Dask executors, CLI.
+"""Monte Carlo campaigns: spec, pinned inputs, verified Parquet store, local and Dask executors.
 
 Names load on first use (PEP 562), so importing :mod:`testbed.campaign.cli` for the command
 line pulls in neither pyarrow nor the runner.
@@ -8,14 +8,19 @@ from importlib import import_module
 from typing import Any
 
 _WHERE = {
-    "spec": ("SCHEMA_VERSION", "DEFAULT_CHUNK_SIZE", "MANIFEST", "RESULTS", "QUARANTINE",
-             "CampaignSpec", "Chunk"),
-    "store": ("atomic_write", "iter_parts", "load_manifest", "quarantine", "read_part",
-              "read_results", "rows_to_table", "write_chunk", "write_manifest"),
-    "resume": ("prepare",),
+    "spec": ("SCHEMA_VERSION", "DEFAULT_CHUNK_SIZE", "DEFAULT_CHUNK_STEPS", "MANIFEST", "RESULTS",
+             "QUARANTINE", "CampaignSpec", "Chunk", "default_chunk_size"),
+    "pins": ("controller_pin", "make_pins"),
+    "parts": ("atomic_write", "iter_parts", "quarantine", "read_part", "rows_to_table"),
+    "manifest": ("Manifest", "load_manifest", "manifest_from_parts", "write_manifest"),
+    "store": ("open_manifest", "read_results", "write_chunk"),
+    "resume": ("Plan", "prepare"),
     "worker": ("failure_row", "run_chunk", "run_one"),
+    "pool": ("WorkerPool",),
+    "signals": ("CampaignInterrupted",),
     "executors": ("DaskExecutor", "LocalExecutor", "available_cpus"),
     "run": ("CampaignReport", "run_campaign"),
+    "summary": ("controller_stats", "format_summary", "summarize"),
 }
 _MODULE = {name: module for module, names in _WHERE.items() for name in names}
 __all__ = sorted(_MODULE)

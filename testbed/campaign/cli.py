@@ -16,23 +16,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from testbed.campaign.summary import format_summary, summarize
 
-#: Columns of the printed summary: key, header, scale.
-_COLUMNS: tuple[tuple[str, str, float], ...] = (
-    ("rows", "runs", 1.0), ("failed", "failed", 1.0), ("diverged", "diverged", 1.0),
-    ("collision_rate", "collision", 1.0), ("safety_violation_rate", "h<0", 1.0),
-    ("rmse_mean_m", "RMSE [mm]", 1e3), ("rmse_std_m", "std [mm]", 1e3),
-    ("rmse_p2_5_m", "p2.5 [mm]", 1e3), ("rmse_p97_5_m", "p97.5 [mm]", 1e3),
-    ("min_clearance_m", "min clear [mm]", 1e3), ("cpu_ms_mean", "cpu [ms]", 1.0),
-    ("cpu_ms_p95", "cpu p95 [ms]", 1.0), ("cpu_ms_max", "cpu max [ms]", 1.0),
-)
-
+__all__ = ["add_commands", "format_summary", "positive_int", "run_command", "summarize"]
 
 def positive_int(text: str) -> int:
     """Argparse type: an integer >= 1."""
@@ -42,6 +32,18 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _workers(text: str) -> int:
+    """Argparse type of ``--workers``: an integer >= 1, with a message naming the option."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"--workers (the local process-pool size) must be a "
+                                         f"positive integer, got {text!r}")
     return value
 
 
@@ -64,14 +66,17 @@ def add_commands(subparsers: Any) -> None:
                     help="override one scenario value (repeatable)")
     mc.add_argument("--duration", type=float, help="override the scenario's duration [s]")
     mc.add_argument("--seed", type=_seed, help="campaign seed (default 0)")
-    mc.add_argument("--chunk-size", type=positive_int, help="runs per chunk (default 200)")
+    mc.add_argument("--chunk-size", type=positive_int,
+                    help="runs per chunk (default: about 100,000 control steps, at most 200)")
     mc.add_argument("--resume", action="store_true",
                     help="continue the campaign in --out, skipping the runs already stored")
+    mc.add_argument("--retry-failed", action="store_true",
+                    help="with --resume: re-run the failed runs and replace their rows")
     where = mc.add_mutually_exclusive_group()
     where.add_argument("--scheduler", help="Dask scheduler address tcp://HOST:PORT")
     where.add_argument("--dask-local", type=positive_int, metavar="N",
                        help="start a Dask LocalCluster with N worker processes")
-    where.add_argument("--workers", type=positive_int, help="local process-pool size")
+    where.add_argument("--workers", type=_workers, help="local process-pool size (>= 1)")
     mc.add_argument("--no-progress", action="store_true", help="no progress bar")
     sm = subparsers.add_parser("summarize", help="summary tables of a campaign's results")
     sm.add_argument("out", type=Path, help="campaign directory")
@@ -111,15 +116,16 @@ def _scenario(args: argparse.Namespace, stored: Any = None) -> Any:
 
 
 def _spec(args: argparse.Namespace) -> Any:
+    """The spec of the arguments (None on a resume that takes the stored one as it is)."""
     from controllers.registry import controller_names, make_controller
-    from testbed.campaign.spec import DEFAULT_CHUNK_SIZE, CampaignSpec
+    from testbed.campaign.spec import CampaignSpec
     from testbed.campaign.store import load_manifest
     from testbed.errors import CampaignError, ResultsFileError
 
     stored = None
     if args.resume and (args.out / "campaign.json").is_file():
         try:
-            stored = load_manifest(args.out)
+            stored = load_manifest(args.out).spec
         except ResultsFileError:
             return None  # run_campaign rebuilds the manifest from the results files
     if stored is not None:
@@ -145,109 +151,51 @@ def _spec(args: argparse.Namespace) -> Any:
     return CampaignSpec(
         scenario=_with_duration(_scenario(args), args.duration),
         controllers=tuple(names), runs=args.runs, seed=args.seed or 0,
-        chunk_size=args.chunk_size or DEFAULT_CHUNK_SIZE,
+        chunk_size=args.chunk_size,
     )
 
 
 def _montecarlo(args: argparse.Namespace) -> int:
-    from testbed.campaign.executors import DaskExecutor, LocalExecutor
-    from testbed.campaign.run import run_campaign
+    from testbed.campaign.signals import interrupts
+    from testbed.errors import CampaignError
 
-    spec = _spec(args)
-    progress = not args.no_progress
+    if args.retry_failed and not args.resume:
+        raise CampaignError("--retry-failed re-runs the failed runs of a stored campaign; "
+                            "it needs --resume")
+
     try:
-        if args.scheduler or args.dask_local:
-            with DaskExecutor(args.scheduler, args.dask_local) as dask:
-                report = run_campaign(args.out, spec, resume=args.resume, executor=dask,
-                                      progress=progress)
-        else:
-            report = run_campaign(args.out, spec, resume=args.resume,
-                                  executor=LocalExecutor(args.workers), progress=progress)
-    except KeyboardInterrupt:
-        print(f"interrupted: the finished chunks are stored in {args.out}; continue with "
-              f"`python -m testbed montecarlo --out {args.out} --resume`", file=sys.stderr)
+        with interrupts():  # SIGTERM, too, is a clean interrupt from the start
+            report = _run(args, _spec(args))
+    except KeyboardInterrupt as exc:
+        what = str(exc) or "SIGINT"
+        print(f"interrupted ({what}): the finished chunks are stored in {args.out}; continue "
+              f"with `python -m testbed montecarlo --out {args.out} --resume`", file=sys.stderr)
         return 130
     total = report.spec.runs * len(report.spec.controllers)
-    print(f"{report.rows_written} runs done now, {report.rows_total} of {total} stored in "
-          f"{args.out}; summary: python -m testbed summarize {args.out}")
+    retried = f" ({report.retried} failed runs re-run)" if report.retried else ""
+    print(f"{report.rows_written} runs done now{retried}, {report.rows_total} of {total} stored "
+          f"in {args.out}; summary: python -m testbed summarize {args.out}")
     return 0
 
 
-def summarize(out: str | Path) -> dict[str, Any]:
-    """Per-controller summary of a campaign, computed from its results files.
+def _run(args: argparse.Namespace, spec: Any) -> Any:
+    """Run the campaign of ``args`` on the executor they name; returns the report."""
+    from testbed.campaign.executors import DaskExecutor, LocalExecutor
+    from testbed.campaign.run import run_campaign
 
-    Returns ``{"scenario", "runs", "controllers": {name: stats}}``; stats hold the row count,
-    failed/diverged counts, collision and h < 0 rates, RMSE mean, std and 95 % interval
-    (2.5 and 97.5 percentiles) [m], the minimum clearance [m] and controller CPU time per
-    step [ms] (mean of run means, mean of run p95s, max).
-    """
-    from testbed.campaign.store import load_manifest, read_results
-
-    out = Path(out)
-    spec = load_manifest(out)
-    table = read_results(out)
-    data = table.to_pydict()
-    result: dict[str, Any] = {"scenario": spec.scenario.name, "runs": spec.runs,
-                              "controllers": {}}
-    for name in spec.controllers:
-        idx = [i for i, c in enumerate(data.get("controller", [])) if c == name]
-
-        def col(key: str, idx: list[int] = idx) -> np.ndarray:
-            values = data.get(key, [None] * len(data.get("run", [])))
-            return np.array([values[i] for i in idx if values[i] is not None], dtype=float)
-
-        rmse = col("rmse_m")
-        stats: dict[str, Any] = {
-            "rows": len(idx), "missing": spec.runs - len(idx),
-            "failed": sum(data["failure"][i] is not None for i in idx) if idx else 0,
-            "diverged": int(col("diverged").sum()),
-            "collision_rate": _mean(col("collision")),
-            "safety_violation_rate": _mean(col("safety_violation")),
-            "rmse_mean_m": _mean(rmse),
-            "rmse_std_m": float(np.std(rmse, ddof=1)) if rmse.size > 1 else None,
-            "rmse_p2_5_m": float(np.percentile(rmse, 2.5)) if rmse.size else None,
-            "rmse_p97_5_m": float(np.percentile(rmse, 97.5)) if rmse.size else None,
-            "min_clearance_m": _min(col("min_clearance_m")), "min_h_m": _min(col("min_h_m")),
-            "cpu_ms_mean": _mean(col("cpu_ms_mean")), "cpu_ms_p95": _mean(col("cpu_ms_p95")),
-            "cpu_ms_max": float(col("cpu_ms_max").max()) if col("cpu_ms_max").size else None,
-        }
-        result["controllers"][name] = stats
-    return result
-
-
-def _mean(values: np.ndarray) -> float | None:
-    return float(np.mean(values)) if values.size else None
-
-
-def _min(values: np.ndarray) -> float | None:
-    return float(np.min(values)) if values.size else None
-
-
-def format_summary(summary: dict[str, Any]) -> str:
-    """Plain-text table of :func:`summarize` output."""
-    header = ["controller"] + [h for _, h, _ in _COLUMNS]
-    body = []
-    for name, stats in summary["controllers"].items():
-        cells = [name]
-        for key, _, scale in _COLUMNS:
-            value = stats.get(key)
-            ok = value is not None and not (isinstance(value, float) and math.isnan(value))
-            cells.append(f"{value * scale:.4g}" if ok else "-")
-        body.append(cells)
-    widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
-    lines = ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True))
-             for r in [header, *body]]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    missing = {n: s["missing"] for n, s in summary["controllers"].items() if s["missing"]}
-    title = f"scenario {summary['scenario']}, {summary['runs']} runs per controller"
-    note = [f"incomplete: {missing} runs missing; continue with --resume"] if missing else []
-    return "\n".join([title, *lines, *note])
+    options = {"resume": args.resume, "retry_failed": args.retry_failed,
+               "progress": not args.no_progress,
+               "warn": lambda message: print(message, file=sys.stderr)}
+    if args.scheduler or args.dask_local:
+        with DaskExecutor(args.scheduler, args.dask_local) as dask:
+            return run_campaign(args.out, spec, executor=dask, **options)
+    return run_campaign(args.out, spec, executor=LocalExecutor(args.workers), **options)
 
 
 def _summarize(args: argparse.Namespace) -> int:
     from testbed.campaign.store import atomic_write
 
-    summary = summarize(args.out)
+    summary = summarize(args.out, warn=lambda message: print(message, file=sys.stderr))
     text = json.dumps(summary, indent=2) + "\n"
 
     def write(tmp: Path) -> None:

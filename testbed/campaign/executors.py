@@ -1,26 +1,28 @@
 """Where chunks run: this machine (:class:`LocalExecutor`) or Dask (:class:`DaskExecutor`).
 
-An executor has one method, ``run(chunks, on_done)``: it runs every chunk with
-:func:`testbed.campaign.worker.run_chunk` and calls ``on_done(chunk, rows)`` in this process as
-each one finishes, in any order. A chunk whose worker died is resubmitted whole, a bounded
-number of times; its rows are only ever delivered once.
+An executor has one method, ``run(chunks, on_done, protect=None)``: it runs every chunk with
+:func:`testbed.campaign.worker.run_chunk` (a lockstep batch of its runs, whatever the
+controller) and calls ``on_done(chunk, rows)`` in this process as each one finishes, in any
+order. A chunk whose worker died is resubmitted whole, a bounded number of times; its rows are
+only ever delivered once. A chunk that raised in its worker (a pinned controller that changed)
+stops the campaign.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from testbed.arm.model import CONTROL_PERIOD_S
+from testbed.campaign.pool import OnDone, WorkerPool
 from testbed.campaign.spec import Chunk
 from testbed.campaign.worker import run_chunk
 from testbed.errors import CampaignError, TestbedError
 
-if TYPE_CHECKING:
-    from concurrent.futures import Future
-
-#: Called with each finished chunk and its rows.
-OnDone = Callable[[Chunk, list[dict[str, Any]]], None]
+#: System-steps below which a default local executor runs the chunks in this process.
+SMALL_WORK_STEPS = 100_000
 
 
 def available_cpus() -> int:
@@ -31,95 +33,64 @@ def available_cpus() -> int:
         return os.cpu_count() or 1
 
 
-def _batched(make: Callable[[str], Any], has_batched: Callable[[Any], bool], name: str) -> bool:
-    """Whether controller ``name`` has a vectorized (lockstep) form."""
-    try:
-        return has_batched(make(name))
-    except TestbedError:
-        return False  # run by run, where the error becomes each run's failure row
-
-
 class LocalExecutor:
-    """The default executor: this machine.
+    """The default executor: this machine, every chunk in lockstep on a pool of processes.
 
-    Lockstep chunks run one after another in this process (physics on every CPU); the chunks
-    of controllers without a vectorized form then run on a process pool, run by run.
+    Each chunk runs :func:`testbed.campaign.worker.run_chunk` (one lockstep batch of its runs)
+    in a worker process of a :class:`testbed.campaign.pool.WorkerPool`. With one worker, one
+    chunk to run, or (``workers`` not given) less work than :data:`SMALL_WORK_STEPS`, the chunks
+    run in this process instead: a worker takes seconds to start (it imports the controllers).
 
     Parameters
     ----------
     workers : int, optional
         Pool processes (default: the CPUs this process may use).
     threads : int, optional
-        Physics threads of a lockstep chunk (default: the CPUs this process may use).
+        Physics threads of each chunk's batch (default: the CPUs shared out among the workers).
     retries : int
         Times a chunk is resubmitted after its worker process died.
+
+    Raises
+    ------
+    CampaignError
+        On ``workers`` or ``threads`` below 1.
 
     """
 
     def __init__(self, workers: int | None = None, threads: int | None = None,
                  retries: int = 2) -> None:
+        for name, value in (("workers", workers), ("threads", threads)):
+            if value is not None and (not isinstance(value, int) or value < 1):
+                raise CampaignError(f"--{name} must be an integer >= 1, got {value!r}")
         self.workers = workers or available_cpus()
-        self.threads = threads or available_cpus()
+        self.threads = threads
         self.retries = retries
+        self._explicit = workers is not None
 
-    def run(self, chunks: Sequence[Chunk], on_done: OnDone) -> None:
-        """Run every chunk, calling ``on_done(chunk, rows)`` as each finishes."""
-        from controllers.registry import make_controller
-        from testbed.runner.batched import has_batched
+    def run(self, chunks: Sequence[Chunk], on_done: OnDone,
+            protect: Callable[[], Any] | None = None) -> None:
+        """Run every chunk, calling ``on_done(chunk, rows)`` as each finishes.
 
-        kinds = {c.controller: _batched(make_controller, has_batched, c.controller)
-                 for c in chunks}
-        for chunk in (c for c in chunks if kinds[c.controller]):
-            on_done(chunk, run_chunk(chunk, nthread=self.threads))
-        rest = [c for c in chunks if not kinds[c.controller]]
-        if rest:
-            self._pool(rest, on_done)
-
-    def _pool(self, chunks: Sequence[Chunk], on_done: OnDone) -> None:
-        """Run ``chunks`` on a spawned process pool, a fresh pool after each worker death."""
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        pending, tries = list(chunks), dict.fromkeys((c.name for c in chunks), 0)
-        context = multiprocessing.get_context("spawn")  # no fork of a threaded process
-        while pending:
-            with ProcessPoolExecutor(self.workers, mp_context=context) as pool:
-                futures = {pool.submit(run_chunk, c, 1): c for c in pending}
-                try:
-                    pending = self._collect(futures, tries, on_done)
-                except BaseException:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
-
-    def _collect(self, futures: dict[Future[Any], Chunk], tries: dict[str, int],
-                 on_done: OnDone) -> list[Chunk]:
-        """Deliver each finished chunk; returns the chunks whose worker died, to resubmit.
-
-        Raises
-        ------
-        CampaignError
-            When a chunk has lost its worker more than ``retries`` times.
+        Parameters
+        ----------
+        chunks : sequence of Chunk
+            The chunks, in the order they should start.
+        on_done : callable
+            ``on_done(chunk, rows)``, called in this process.
+        protect : callable, optional
+            A context-manager factory that defers signals (used while a worker starts).
 
         """
-        from concurrent.futures import FIRST_COMPLETED, wait
-        from concurrent.futures.process import BrokenProcessPool
-
-        lost: list[Chunk] = []
-        while futures:
-            finished, _ = wait(futures, return_when=FIRST_COMPLETED)
-            for future in finished:
-                chunk = futures.pop(future)
-                try:
-                    rows = future.result()
-                except BrokenProcessPool:
-                    tries[chunk.name] += 1
-                    if tries[chunk.name] > self.retries:
-                        raise CampaignError(f"chunk {chunk.name} lost its worker "
-                                            f"{tries[chunk.name]} times") from None
-                    lost.append(chunk)
-                    continue
-                on_done(chunk, rows)
-        return lost
+        steps = sum(len(c.runs) * c.scenario.duration_s / CONTROL_PERIOD_S for c in chunks)
+        small = not self._explicit and steps < SMALL_WORK_STEPS
+        if self.workers == 1 or len(chunks) <= 1 or small:
+            for chunk in chunks:
+                on_done(chunk, run_chunk(chunk, nthread=self.threads or available_cpus()))
+            return
+        size = min(self.workers, len(chunks))
+        nthread = self.threads or max(1, available_cpus() // size)
+        with WorkerPool(size, nthread, self.retries, protect) as pool:
+            pool.run(chunks, on_done)
 
 
 class DaskExecutor:
@@ -172,23 +143,27 @@ class DaskExecutor:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self.client is not None:
-            self.client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+        quick = bool(exc) and isinstance(exc[1], KeyboardInterrupt)  # interrupted: hurry
+        with contextlib.suppress(Exception):
+            if self.client is not None:
+                self.client.close(timeout=1 if quick else None)
+            if self._cluster is not None:
+                self._cluster.close(timeout=2 if quick else None)
         self.client = self._cluster = None
 
     def worker_pids(self) -> dict[str, int]:
         """Process id of every worker, by worker address."""
         return dict(self.client.run(os.getpid))
 
-    def run(self, chunks: Sequence[Chunk], on_done: OnDone) -> None:
+    def run(self, chunks: Sequence[Chunk], on_done: OnDone,
+            protect: Callable[[], Any] | None = None) -> None:
         """Run every chunk on the cluster, calling ``on_done(chunk, rows)`` as each finishes.
 
         Raises
         ------
         CampaignError
-            Outside the ``with`` block, or when a chunk failed more than ``retries`` times.
+            Outside the ``with`` block, when a chunk raised a testbed error (a pinned controller
+            that changed), or when a chunk failed more than ``retries`` times.
 
         """
         from distributed import as_completed
@@ -202,6 +177,8 @@ class DaskExecutor:
             chunk = futures.pop(future)
             try:
                 rows = future.result()
+            except TestbedError as exc:
+                raise CampaignError(f"chunk {chunk.name}: {exc}") from exc
             except Exception as exc:  # noqa: BLE001 - KilledWorker, lost connection, ...
                 tries[chunk.name] += 1
                 if tries[chunk.name] > self.retries:

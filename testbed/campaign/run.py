@@ -15,15 +15,16 @@ from pathlib import Path
 from typing import Any
 
 from testbed.campaign.executors import DaskExecutor, LocalExecutor, available_cpus
-from testbed.campaign.resume import prepare
+from testbed.campaign.resume import Plan, prepare
+from testbed.campaign.signals import CampaignInterrupted, Interrupts, interrupts
 from testbed.campaign.spec import DEFAULT_CHUNK_SIZE, MANIFEST, CampaignSpec, Chunk
 from testbed.campaign.store import atomic_write, load_manifest, read_results, write_chunk
 from testbed.campaign.worker import run_chunk
 
 __all__ = [
-    "DEFAULT_CHUNK_SIZE", "MANIFEST", "CampaignReport", "CampaignSpec", "Chunk", "DaskExecutor",
-    "LocalExecutor", "atomic_write", "available_cpus", "load_manifest", "read_results",
-    "run_campaign", "run_chunk",
+    "DEFAULT_CHUNK_SIZE", "MANIFEST", "CampaignInterrupted", "CampaignReport", "CampaignSpec",
+    "Chunk", "DaskExecutor", "LocalExecutor", "atomic_write", "available_cpus", "load_manifest",
+    "read_results", "run_campaign", "run_chunk",
 ]
 
 
@@ -36,11 +37,13 @@ class CampaignReport:
     spec : CampaignSpec
         The campaign (the stored one on resume).
     rows_written : int
-        Rows (runs) stored by this call.
+        Rows (runs) stored by this call, re-run failed runs included.
     rows_total : int
         Rows stored in the directory in all, now.
     chunks_run : int
         Chunks run and stored by this call.
+    retried : int
+        Failed runs re-run by this call (``retry_failed``).
 
     """
 
@@ -48,6 +51,7 @@ class CampaignReport:
     rows_written: int
     rows_total: int
     chunks_run: int
+    retried: int = 0
 
 
 def run_campaign(
@@ -55,6 +59,7 @@ def run_campaign(
     spec: CampaignSpec | None = None,
     *,
     resume: bool = False,
+    retry_failed: bool = False,
     executor: LocalExecutor | DaskExecutor | None = None,
     progress: bool = True,
     on_chunk: Callable[[Chunk, Path], None] | None = None,
@@ -69,7 +74,10 @@ def run_campaign(
     spec : CampaignSpec, optional
         The campaign; may be None on ``resume`` (the stored one is used; if given it must match).
     resume : bool
-        Continue the campaign in ``out``, running only the chunks not stored yet.
+        Continue the campaign in ``out``, running only the chunks not stored yet (refused when a
+        pinned input changed: see :mod:`testbed.campaign.pins`).
+    retry_failed : bool
+        With ``resume``: also re-run the failed runs of the stored chunks and replace their rows.
     executor : LocalExecutor or DaskExecutor, optional
         Where chunks run (default: a :class:`LocalExecutor`).
     progress : bool
@@ -79,32 +87,54 @@ def run_campaign(
     warn : callable
         Receives the warnings of a resume (quarantined or rebuilt files).
 
-    Notes
-    -----
-    On Ctrl-C the chunks already stored stay valid; ``resume=True`` continues from them.
+    Raises
+    ------
+    CampaignInterrupted
+        On SIGINT or SIGTERM (a ``KeyboardInterrupt``): every finished chunk is stored, the
+        workers are gone, and ``resume=True`` continues from the stored chunks.
 
     """
     from tqdm import tqdm
 
     out = Path(out)
-    spec, todo = prepare(out, spec, resume=resume, warn=warn)
+    plan = prepare(out, spec, resume=resume, retry_failed=retry_failed, warn=warn)
+    spec = plan.manifest.spec
     total = spec.runs * len(spec.controllers)
-    done = total - sum(len(c.runs) for c in todo)
-    report = CampaignReport(spec, 0, done, 0)
-    bar = tqdm(total=total, initial=done, unit="run", disable=not progress, smoothing=0.1,
-               desc=f"{spec.scenario.name}")
-
-    def store(chunk: Chunk, rows: list[dict[str, Any]]) -> None:
-        path = write_chunk(out, spec, chunk, rows)
-        report.rows_written += len(rows)
-        report.rows_total += len(rows)
-        report.chunks_run += 1
-        bar.update(len(rows))
-        if on_chunk is not None:
-            on_chunk(chunk, path)
-
+    todo = sorted(plan.todo, key=lambda c: (c.index, c.controller_index))  # controllers abreast
+    retried = sum(len(c.runs) for c in todo if c.name in plan.stored)
+    stored = total - sum(len(c.runs) for c in todo if c.name not in plan.stored)
+    report = CampaignReport(spec, 0, stored, 0, retried)
+    bar = tqdm(total=total, initial=stored - retried, unit="run", disable=not progress,
+               smoothing=0.1, desc=f"{spec.scenario.name}")
     try:
-        (executor or LocalExecutor()).run(todo, store)
+        with interrupts() as guard:
+            store = _Store(out, plan, report, bar, guard, on_chunk)
+            (executor or LocalExecutor()).run(todo, store, guard.protected)
     finally:
         bar.close()
     return report
+
+
+class _Store:
+    """``on_done`` of a campaign: store a finished chunk (signals wait), count it, report it."""
+
+    def __init__(self, out: Path, plan: Plan, report: CampaignReport, bar: Any,
+                 guard: Interrupts, on_chunk: Callable[[Chunk, Path], None] | None) -> None:
+        self.out, self.plan, self.report, self.bar = out, plan, report, bar
+        self.guard, self.on_chunk = guard, on_chunk
+
+    def __call__(self, chunk: Chunk, rows: list[dict[str, Any]]) -> None:
+        old = self.plan.stored.get(chunk.name)
+        if old is not None:  # re-run failed runs: replace their rows in the stored chunk
+            new = {r["run"]: r for r in rows}
+            merged = [new.get(r["run"], r) for r in old]
+        else:
+            merged = rows
+        with self.guard.protected():
+            path = write_chunk(self.out, self.plan.manifest, chunk, merged)
+        self.report.rows_written += len(rows)
+        self.report.rows_total += 0 if old is not None else len(rows)
+        self.report.chunks_run += 1
+        self.bar.update(len(rows))
+        if self.on_chunk is not None:
+            self.on_chunk(chunk, path)

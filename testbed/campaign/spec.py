@@ -1,25 +1,32 @@
 """What a campaign is: its spec, its chunks and the names of its files.
 
-A campaign is (scenario, controllers, runs, campaign seed, chunk size), written once to
-``DIR/campaign.json``. Run i of every controller uses the integer seed derived from child i of
-``SeedSequence(seed).spawn(runs)``, so all controllers see the same realizations. Runs are
-grouped in fixed chunks (runs [j K, (j + 1) K) of one controller); a chunk is the unit of work
-and of storage (:mod:`testbed.campaign.store`).
+A campaign is (scenario, controllers, runs, campaign seed, chunk size), written to
+``DIR/campaign.json`` with the pins of its inputs (:mod:`testbed.campaign.pins`) and the
+checksum of every stored chunk (:mod:`testbed.campaign.manifest`). Run i of every controller
+uses the integer seed derived from child i of ``SeedSequence(seed).spawn(runs)``, so all
+controllers see the same realizations. Runs are grouped in fixed chunks (runs [j K, (j + 1) K)
+of one controller); a chunk is the unit of work and of storage (:mod:`testbed.campaign.store`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.errors import CampaignError, ResultsFileError
 from testbed.scenarios import Scenario
 
 #: Version of the manifest and of the metadata stored in every results file.
-SCHEMA_VERSION = 1
-#: Runs per chunk when not given (lockstep batch size; see docs/campaigns.md).
+SCHEMA_VERSION = 2
+#: System-steps (1 ms control periods of one run) per chunk when the chunk size is not given:
+#: about 1-2 s of a vectorized lockstep chunk on one core, so progress moves every few seconds
+#: and an interrupt loses little.
+DEFAULT_CHUNK_STEPS = 100_000
+#: Largest automatic chunk size (the lockstep batch gains nothing beyond it).
 DEFAULT_CHUNK_SIZE = 200
 #: File name of the manifest inside the campaign directory.
 MANIFEST = "campaign.json"
@@ -45,8 +52,9 @@ class CampaignSpec:
         Runs per controller.
     seed : int
         Campaign seed; run i's realization seed is derived from child i of its SeedSequence.
-    chunk_size : int
-        Runs per chunk (unit of work, of batching and of storage).
+    chunk_size : int, optional
+        Runs per chunk (unit of work, of batching and of storage); default
+        :func:`default_chunk_size` of the scenario.
 
     Raises
     ------
@@ -59,9 +67,11 @@ class CampaignSpec:
     controllers: tuple[str, ...]
     runs: int
     seed: int = 0
-    chunk_size: int = DEFAULT_CHUNK_SIZE
+    chunk_size: int = None  # type: ignore[assignment]  # None: resolved in __post_init__
 
     def __post_init__(self) -> None:
+        if self.chunk_size is None:
+            object.__setattr__(self, "chunk_size", default_chunk_size(self.scenario))
         if not self.controllers or len(set(self.controllers)) != len(self.controllers):
             raise CampaignError(f"controllers must be distinct and non-empty, got "
                                 f"{list(self.controllers)}")
@@ -82,14 +92,25 @@ class CampaignSpec:
         children = np.random.SeedSequence(self.seed).spawn(self.runs)
         return [int(c.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)) for c in children]
 
-    def chunks(self) -> list[Chunk]:
-        """Every chunk of the campaign, controller by controller, in run order."""
+    def chunks(self, pins: dict[str, Any] | None = None) -> list[Chunk]:
+        """Every chunk of the campaign, controller by controller, in run order.
+
+        Parameters
+        ----------
+        pins : dict, optional
+            The controller pins (:func:`testbed.campaign.pins.make_pins` ``["controllers"]``):
+            each chunk then builds its controller from the pinned source and checks the pin.
+
+        """
+        from testbed.campaign.pins import source
+
         seeds, out = self.seeds(), []
         for ci, name in enumerate(self.controllers):
+            pin = None if pins is None else pins[name]
             for j, lo in enumerate(range(0, self.runs, self.chunk_size)):
                 runs = tuple(range(lo, min(lo + self.chunk_size, self.runs)))
                 out.append(Chunk(self.scenario, name, ci, j, runs,
-                                 tuple(seeds[r] for r in runs)))
+                                 tuple(seeds[r] for r in runs), source(name, pin), pin))
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -140,9 +161,13 @@ class Chunk:
     index : int
         Position of the chunk among the controller's chunks.
     runs : tuple of int
-        Run indices, consecutive.
+        Run indices, in order (consecutive, or the failed ones of a chunk re-run).
     seeds : tuple of int
         Realization seed of each run.
+    source : str, optional
+        What to build (the pinned absolute path of a controller file); default ``controller``.
+    pin : dict, optional
+        The controller's pin; the worker refuses to run when the controller differs from it.
 
     """
 
@@ -152,8 +177,25 @@ class Chunk:
     index: int
     runs: tuple[int, ...]
     seeds: tuple[int, ...] = field(repr=False)
+    source: str | None = None
+    pin: dict[str, Any] | None = field(default=None, repr=False, compare=False)
+
+    def only(self, runs: set[int]) -> Chunk:
+        """The same chunk restricted to ``runs`` (to re-run its failed runs)."""
+        keep = [i for i, r in enumerate(self.runs) if r in runs]
+        return dataclasses.replace(self, runs=tuple(self.runs[i] for i in keep),
+                                   seeds=tuple(self.seeds[i] for i in keep))
 
     @property
     def name(self) -> str:
         """File stem of the chunk's results, ``c<controller>-<chunk>``."""
         return f"c{self.controller_index:02d}-{self.index:05d}"
+
+
+def default_chunk_size(scenario: Scenario) -> int:
+    """Runs per chunk for ``scenario``: about :data:`DEFAULT_CHUNK_STEPS` system-steps.
+
+    Between 1 and :data:`DEFAULT_CHUNK_SIZE` (the ``paper`` scenario's 7 s runs: 14).
+    """
+    steps = max(1, round(scenario.duration_s / CONTROL_PERIOD_S))
+    return max(1, min(DEFAULT_CHUNK_SIZE, DEFAULT_CHUNK_STEPS // steps))

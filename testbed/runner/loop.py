@@ -8,9 +8,11 @@ the first substep. :func:`testbed.runner.simulate` is this loop with N = 1 and t
 itself as the policy; :func:`testbed.runner.run_batch` is it with N seeds.
 
 Divergence ends a run early and is recorded, never raised: a MuJoCo warning (bad ctrl, qacc,
-qvel or qpos) stops that plant at once and the run keeps the steps before it, with the true
-time; a non-finite state, a joint speed above :data:`RUNAWAY_SPEED` or a non-finite command is
-checked every :data:`CHECK_EVERY` steps.
+qvel or qpos) stops that plant at once and the run keeps the steps before it (never MuJoCo's
+reset state), with the time of the step it failed in; a non-finite state, a joint speed above
+:data:`RUNAWAY_SPEED`, a non-finite command, or a tracking error above
+:data:`UNSTABLE_ERROR_M` (a loop that stopped tracking: "unstable") is checked every
+:data:`CHECK_EVERY` steps. Failure times come from the step count, not from MuJoCo's clock.
 """
 
 from __future__ import annotations
@@ -24,20 +26,24 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.base import ControllerContext
 from controllers.batched import BatchPolicy
-from testbed.arm.kinematics import Barrier
-from testbed.arm.model import CONTROL_PERIOD_S, JOINTS, NominalArm, actuator_ids, substeps
+from testbed.arm.kinematics import end_effector_offset
+from testbed.arm.model import CONTROL_PERIOD_S, actuator_ids, substeps
 from testbed.arm.reference import JointTrajectory
 from testbed.arm.types import Array
 from testbed.errors import ModelError
+from testbed.runner.context import make_contexts
 from testbed.runner.log import RunLog, RunResult
 from testbed.runner.metrics import finish_run
-from testbed.runner.plant import batch_plant
+from testbed.runner.plant import SinglePlant, batch_plant, make_plant
 from testbed.scenarios import Realization, Scenario
 
 #: Joint speed beyond which the run counts as diverged [rad/s].
 RUNAWAY_SPEED = 50.0
+#: End-effector tracking error beyond which the run counts as unstable [m]: four times the
+#: largest error of any design on ``paper`` (about 7 cm, on the obstacle detour), and twice the
+#: path's radius, so a loop still tracking never reaches it.
+UNSTABLE_ERROR_M = 0.3
 #: Steps between the state and command checks.
 CHECK_EVERY = 10
 #: MuJoCo warnings that end a run.
@@ -47,40 +53,15 @@ BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_BADQPOS,
 )
+_BAD = sorted(int(w) for w in BAD_WARNINGS)
+if _BAD != list(range(_BAD[0], _BAD[0] + len(_BAD))):  # one slice of the counters: a cheap view
+    raise ImportError(f"MuJoCo's bad-state warnings are not contiguous: {_BAD}")
+#: The bad-state warnings as a slice of ``Batch.warning[:, :, 1]`` (the counters).
+_BAD_SLICE = slice(_BAD[0], _BAD[-1] + 1)
 #: Control steps of sensor noise drawn per run at a time (bounds the noise buffer's memory).
 _NOISE_BLOCK = 1000
 #: ``frame_callback(model, data, k)``: called after every control step of a single run.
 FrameCallback = Callable[[mujoco.MjModel, mujoco.MjData, int], None]
-
-
-def make_contexts(scenario: Scenario, realizations: Sequence[Realization],
-                  traj: JointTrajectory, model: mujoco.MjModel) -> list[ControllerContext]:
-    """What each run's controller may know: nominal arm, reference, believed obstacle, limits.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The experiment (obstacle size, torque limits).
-    realizations : sequence of Realization
-        One per run; only the *believed* obstacle centre is passed on.
-    traj : JointTrajectory
-        The reference (shared).
-    model : mujoco.MjModel
-        A plant of the scenario, for the servo command range [rad/s].
-
-    """
-    nominal = NominalArm()  # shared: its methods copy what they return
-    velocity = np.array([model.actuator(j).ctrlrange[1] for j in JOINTS])
-    return [
-        ControllerContext(
-            dt=CONTROL_PERIOD_S, reference=traj, nominal=nominal,
-            barrier=Barrier(centre=(float(r.obstacle_belief[0]), float(r.obstacle_belief[1])),
-                            radius=scenario.obstacle.radius,
-                            safety_distance=scenario.obstacle.safety_distance),
-            torque_limits=np.array(scenario.actuation.torque_limits), velocity_limits=velocity,
-        )
-        for r in realizations
-    ]
 
 
 class Lockstep:
@@ -115,7 +96,12 @@ class Lockstep:
         if frame_callback is not None and nsim != 1:
             raise ModelError(f"a frame callback follows one run, got {nsim}")
         self.frame_callback = frame_callback
-        base, self.batch = batch_plant(scenario, self.realizations, policy.command_level, nthread)
+        level = policy.command_level
+        if nsim == 1:  # a plain MjData: the same numbers at half the per-step cost of a batch
+            base = make_plant(scenario, self.realizations[0], level)
+            self.batch: SinglePlant | mujoco.batch.Batch = SinglePlant(base)
+        else:
+            base, self.batch = batch_plant(scenario, self.realizations, level, nthread)
         acts = actuator_ids(base, policy.command_level)
         if acts != list(range(acts[0], acts[0] + 3)):
             raise ModelError(f"actuators of one level must be contiguous, got ids {acts}")
@@ -155,7 +141,11 @@ class Lockstep:
         qpos[:] = traj.q[0]
         qvel[:] = traj.qdot[0]
         batch.forward()
-        self.warned = batch.warning[:, :, 1].copy()  # (run, warning, [lastinfo, number])
+        # (run, warning, [lastinfo, number]): a live view of the bad-state counters
+        counts = batch.warning_counts if isinstance(batch, SinglePlant) else batch.warning[:, :, 1]
+        self._bad = counts[:, _BAD_SLICE]
+        self.warned = self._bad.copy()
+        self._warned_bytes = self.warned.tobytes()  # a sub-microsecond per-step comparison
         self.n_active = len(self.realizations)
         with np.errstate(all="ignore"):  # diverging runs are detected, not warned about
             for k in range(self.n):
@@ -198,26 +188,35 @@ class Lockstep:
         try:
             self.batch.rollout(self.n_sub, record=("qfrc_actuator",), ids=ids, out=self.record)
         except mujoco.batch.SimulationError as exc:
-            self._stop_warned(k, [int(i) for i in exc.ids])
+            warned = [int(i) for i in exc.ids]
+        else:
+            warned = []
         first = self.record["qfrc_actuator"][:, 0]
         if ids is None:
             self.tau[k] = first
         else:
             self.tau[k, ids] = first
+        if warned or self._bad.tobytes() != self._warned_bytes:  # MuJoCo flagged a bad state
+            rose = (self._bad > self.warned).any(axis=1) & self.active
+            rose[warned] = self.active[warned]
+            self._stop_warned(k, np.flatnonzero(rose).tolist())
         if self.frame_callback is not None and self.active[0]:
-            data = self.batch.get_data(0, getattr(self, "_frame_data", None))
-            self._frame_data = data
-            model = self.batch.get_model(0)
-            mujoco.mj_forward(model, data)
-            self.frame_callback(model, data, k)
+            plant = self.batch
+            if isinstance(plant, SinglePlant):
+                self.frame_callback(plant.model, plant.data, k)
+            else:
+                data = plant.get_data(0, getattr(self, "_frame_data", None))
+                self._frame_data, model = data, plant.get_model(0)
+                mujoco.mj_forward(model, data)
+                self.frame_callback(model, data, k)
 
     def _stop_warned(self, k: int, runs: Sequence[int]) -> None:
         """End the runs whose MuJoCo warning counters rose during step k (kept: steps < k)."""
-        counts, times = self.batch.warning[:, :, 1], self.batch.bind("time")
+        t = k * CONTROL_PERIOD_S
         for i in runs:
-            rose = np.flatnonzero(counts[i] > self.warned[i])
-            name = mujoco.mjtWarning(int(rose[0])).name if rose.size else "warning"
-            self.failures[i] = f"MuJoCo warning {name} at t = {float(times[i]):.3f} s"
+            rose = np.flatnonzero(self._bad[i] > self.warned[i])
+            name = mujoco.mjtWarning(_BAD[int(rose[0])]).name if rose.size else "warning"
+            self.failures[i] = f"MuJoCo warning {name} in the step at t = {t:.3f} s"
             self.k_run[i] = k
         self._deactivate(runs)
 
@@ -239,24 +238,34 @@ class Lockstep:
         window = self.u[k - (k % CHECK_EVERY) : k + 1]
         u_ok = np.isfinite(window if ids is None else window[:, ids]).all(axis=(0, 2))
         speed = np.abs(qvel).max(axis=1)
-        bad = ~(speed <= RUNAWAY_SPEED) | ~np.isfinite(qpos).all(axis=1) | ~u_ok  # NaN: bad
+        ref = self.traj.p[k + 1]
+        error = end_effector_offset(qpos[:, 0], qpos[:, 1], qpos[:, 2], ref[0], ref[1], np.cos,
+                                    np.sin, np.hypot)[2]
+        bad = (~(speed <= RUNAWAY_SPEED) | ~np.isfinite(qpos).all(axis=1) | ~u_ok
+               | ~(error <= UNSTABLE_ERROR_M))  # NaN compares False: bad
         if not bad.any():
             return
         idx = np.flatnonzero(self.active) if ids is None else ids
-        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
-        times = self.batch.bind("time")
+        finite = np.asarray(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
+        u_ok = np.asarray(u_ok)
         for j in np.flatnonzero(bad):
-            i, t = int(idx[j]), float(times[idx[j]])
-            if not finite[j]:
-                self.failures[i] = f"non-finite state at t = {t:.3f} s"
-            elif speed[j] > RUNAWAY_SPEED:
-                self.failures[i] = (f"runaway joint speed {speed[j]:.1f} rad/s > "
-                                    f"{RUNAWAY_SPEED} at t = {t:.3f} s")
-            else:
-                t_k = k * CONTROL_PERIOD_S
-                self.failures[i] = f"controller returned a non-finite command near t = {t_k:.3f} s"
-            self.k_run[i] = k + 1
+            self.failures[int(idx[j])] = self._reason(k, bool(finite[j]), float(speed[j]),
+                                                      bool(u_ok[j]), float(error[j]))
+            self.k_run[int(idx[j])] = k + 1
         self._deactivate(idx[bad].tolist())
+
+    @staticmethod
+    def _reason(k: int, finite: bool, speed: float, u_ok: bool, error: float) -> str:
+        """Why a run failed the check after step k (the first reason that applies)."""
+        t = (k + 1) * CONTROL_PERIOD_S
+        if not finite:
+            return f"non-finite state at t = {t:.3f} s"
+        if speed > RUNAWAY_SPEED:
+            return f"runaway joint speed {speed:.1f} rad/s > {RUNAWAY_SPEED} at t = {t:.3f} s"
+        if not u_ok:
+            return f"controller returned a non-finite command near t = {k * CONTROL_PERIOD_S:.3f} s"
+        return (f"unstable: tracking error {error:.3f} m > {UNSTABLE_ERROR_M} m at "
+                f"t = {t:.3f} s")
 
     def _results(self) -> list[RunResult]:
         policy, results = self.policy, []

@@ -7,6 +7,7 @@ Definitions (units in the key names):
   the time from t0 until the error last leaves the band ``settle_band_m``; 0 if it never leaves
   it, ``None`` (JSON null) if it is still outside the band at t1 (not settled).
 - ``min_h_m``: min_k h(q_k), barrier at the true obstacle; ``safety_violation`` = min h < 0.
+  A run that logged no step has no value here (None), never "no violation" or "no collision".
 - ``min_clearance_m``: min distance from the end-effector to the obstacle surface;
   ``collision`` = min clearance < 0 (the end-effector enters the obstacle).
 - ``tv_u``: total variation sum_k ||u_{k+1} - u_k||_2 of the command, the discrete form of
@@ -15,6 +16,17 @@ Definitions (units in the key names):
 - ``effort_tau_rms_nm``: sqrt(mean_k ||tau_k||^2), control effort as applied torque.
 - ``saturation_fraction``: fraction of steps with some actuator at its torque limit.
 - ``cpu_ms_mean/p95/max``: wall time of the controller call per step [ms].
+- ``obstacle_window_rmse_m``: the RMSE [m] over the obstacle window, the logged steps within
+  ``OBSTACLE_WINDOW_WIDEN_S`` (0.3 s) of a step where the *reference* is inside the true safety
+  ring, h_true(p_ref) < 0 (:func:`obstacle_window`; from the reference and the true obstacle,
+  so the same window for every controller); None if no logged step of the reference enters.
+- ``tangential_rms_m``, ``normal_rms_m``: the error p_e - p_ref split along the unit tangent t
+  of the reference path (the direction of p_ref's velocity, central differences of the logged
+  p_ref; a step at rest takes the nearest moving step's) and its left normal n = rot90(t),
+  each RMS over the run [m]; their squares sum to rmse_m^2. None if fewer than 2 steps.
+- ``tv_u_window``: total variation of the command over the obstacle window, the sum of
+  ||u_{k+1} - u_k||_2 over consecutive steps both in the window (units of ``tv_u``); None
+  without a window.
 
 :func:`finish_run` turns a run's raw per-step arrays into its log, metrics and result; the
 lockstep loop calls it for every run, so single and batched runs compute the same things.
@@ -27,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from testbed.arm.kinematics import Barrier, forward_kinematics
+from testbed.arm.projection import disc_barrier
 from testbed.arm.reference import JointTrajectory
 from testbed.arm.types import Array
 from testbed.runner.log import RunLog, RunResult
@@ -38,6 +51,8 @@ REQUIRED_KEYS: tuple[str, ...] = (
     "min_clearance_m", "collision", "diverged", "tv_u", "cpu_ms_mean", "cpu_ms_p95",
     "cpu_ms_max",
 )
+#: Half-width by which the span of the reference inside the true safety ring is widened [s].
+OBSTACLE_WINDOW_WIDEN_S: float = 0.3
 
 
 def tracking_error(log: RunLog) -> np.ndarray:
@@ -68,6 +83,83 @@ def settling_time(
     return float(tw[last + 1] - t0)
 
 
+def obstacle_window(t: Array, p_ref: Array, centre: Array, ring_radius: float,
+                    widen_s: float = OBSTACLE_WINDOW_WIDEN_S) -> np.ndarray | None:
+    """Steps within ``widen_s`` of a step where the reference is inside the safety ring.
+
+    Parameters
+    ----------
+    t : array (N,)
+        Step times [s].
+    p_ref : array (N, 2)
+        Reference positions [m].
+    centre : array (2,)
+        True obstacle centre [m].
+    ring_radius : float
+        R_o + d_s [m].
+    widen_s : float
+        How far the window reaches before the first and after the last step inside [s].
+
+    Returns
+    -------
+    bool array (N,) or None
+        The window mask (the union of the widened inside spans); None if no step is inside.
+
+    """
+    t = np.asarray(t, dtype=float)
+    t_in = t[disc_barrier(p_ref, centre, ring_radius) < 0]
+    if t_in.size == 0:
+        return None
+    j = np.searchsorted(t_in, t)
+    before = t_in[np.clip(j - 1, 0, t_in.size - 1)]
+    after = t_in[np.clip(j, 0, t_in.size - 1)]
+    nearest = np.minimum(np.abs(t - before), np.abs(after - t))
+    return np.asarray(nearest <= widen_s + 1e-9)  # 1e-9 s: the grid's rounding, not a step
+
+
+def path_frame_rms(t: Array, p_e: Array, p_ref: Array) -> tuple[float, float] | None:
+    """RMS of the error p_e - p_ref along the reference's tangent and its left normal [m].
+
+    The tangent is the direction of p_ref's central difference per step (one-sided at the
+    ends; the log's grid is uniform, so this is the velocity's direction, and a reference at
+    rest gives an exact zero); a step at rest takes the tangent of the nearest moving step.
+    Returns None with fewer than two steps or a reference that never moves.
+    """
+    if len(t) < 2:
+        return None
+    vel = np.gradient(np.asarray(p_ref, dtype=float), axis=0)  # per step: only the direction
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    moving = np.flatnonzero(speed > 0)
+    if moving.size == 0:
+        return None
+    k = np.arange(len(t))
+    j = np.clip(np.searchsorted(moving, k), 0, moving.size - 1)
+    jm = np.clip(j - 1, 0, moving.size - 1)
+    src = np.where(np.abs(moving[jm] - k) < np.abs(moving[j] - k), moving[jm], moving[j])
+    tangent = vel[src] / speed[src, None]
+    err = np.asarray(p_e, dtype=float) - p_ref
+    along = np.sum(err * tangent, axis=1)
+    across = err[:, 1] * tangent[:, 0] - err[:, 0] * tangent[:, 1]  # n = (-t_y, t_x)
+    return float(np.sqrt(np.mean(along**2))), float(np.sqrt(np.mean(across**2)))
+
+
+def window_metrics(log: RunLog, scenario: Scenario, err: Array) -> dict[str, Any]:
+    """The added keys: obstacle-window RMSE and TV(u), tangential and normal RMS."""
+    obstacle = scenario.obstacle
+    window = obstacle_window(log.t, log.p_ref, np.asarray(scenario.obstacle_centre),
+                             obstacle.radius + obstacle.safety_distance)
+    frame = path_frame_rms(log.t, log.p_e, log.p_ref)
+    out: dict[str, Any] = {"obstacle_window_rmse_m": None, "tv_u_window": None,
+                           "tangential_rms_m": None if frame is None else frame[0],
+                           "normal_rms_m": None if frame is None else frame[1]}
+    if window is not None:
+        pairs = window[1:] & window[:-1]
+        du = np.linalg.norm(np.diff(log.u, axis=0), axis=1)
+        out["obstacle_window_rmse_m"] = float(np.sqrt(np.mean(err[window] ** 2)))
+        out["tv_u_window"] = float(np.sum(du[pairs]))
+    return out
+
+
 def compute_metrics(log: RunLog, scenario: Scenario, *, diverged: bool) -> dict[str, Any]:
     """All metrics of one run as a JSON-ready dict (see the module docstring)."""
     err = tracking_error(log)
@@ -84,18 +176,21 @@ def compute_metrics(log: RunLog, scenario: Scenario, *, diverged: bool) -> dict[
         "settle_band_m": scenario.settle_band_m,
         "min_h_m": float(np.min(log.h)) if not empty else None,
         "min_clearance_m": float(np.min(log.clearance)) if not empty else None,
-        "collision": bool(np.min(log.clearance) < 0) if not empty else False,
-        "safety_violation": bool(np.min(log.h) < 0) if not empty else False,
+        "collision": bool(np.min(log.clearance) < 0) if not empty else None,
+        "safety_violation": bool(np.min(log.h) < 0) if not empty else None,
         "diverged": bool(diverged),
-        "tv_u": float(np.sum(np.linalg.norm(np.diff(log.u, axis=0), axis=1))),
-        "tv_tau_nm": float(np.sum(np.linalg.norm(np.diff(log.tau, axis=0), axis=1))),
+        "tv_u": float(np.sum(np.linalg.norm(np.diff(log.u, axis=0), axis=1)))
+        if not empty else None,
+        "tv_tau_nm": float(np.sum(np.linalg.norm(np.diff(log.tau, axis=0), axis=1)))
+        if not empty else None,
         "effort_tau_rms_nm": float(np.sqrt(np.mean(np.sum(log.tau**2, axis=1))))
         if not empty else None,
-        "saturation_fraction": float(np.mean(saturated)) if not empty else 0.0,
+        "saturation_fraction": float(np.mean(saturated)) if not empty else None,
         "cpu_ms_mean": float(np.mean(cpu_ms)) if not empty else None,
         "cpu_ms_p95": float(np.percentile(cpu_ms, 95)) if not empty else None,
         "cpu_ms_max": float(np.max(cpu_ms)) if not empty else None,
         "duration_s": float(log.t[-1] + (log.t[1] - log.t[0])) if len(log.t) > 1 else 0.0,
+        **window_metrics(log, scenario, err),
     }
 
 

@@ -157,3 +157,50 @@ def batch_plant(scenario: Scenario, realizations: Sequence[Realization], level: 
     if any(not np.array_equal(p.body_subtreemass, scene.body_subtreemass) for p in checked):
         batch.set_const()
     return base, batch
+
+
+class SinglePlant:
+    """One realization's plant on a plain ``MjData``, behind the lockstep loop's batch interface.
+
+    It has the part of ``mujoco.batch.Batch``'s interface the loop uses, so for N = 1 the loop
+    runs the same code on either.
+
+    A batch of one costs about twice the physics of a bare ``MjData`` per control step (the
+    rollout call and its checks); a single run steps ``mj_step`` directly, with the same
+    numbers bit for bit (tests/test_batch.py).
+    """
+
+    nsim = 1
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        if [model.joint(j).qposadr[0] for j in JOINTS] != [0, 1, 2] or (model.nq, model.nv) != (
+                3, 3):
+            raise ModelError("the arm's joints must be the model's only dofs")
+        self.model, self.data = model, mujoco.MjData(model)
+
+    def bind(self, name: str) -> Array:
+        """A live (1, k) view of the MjData field ``name``."""
+        return np.asarray(getattr(self.data, name))[None]
+
+    @property
+    def warning_counts(self) -> Array:
+        """A live (1, mjNWARNING) view of MuJoCo's warning counters."""
+        return self.data.warning.number[None]
+
+    def reset(self) -> None:
+        """Reset the data to the model's initial state."""
+        mujoco.mj_resetData(self.model, self.data)
+
+    def forward(self) -> None:
+        """Recompute the derived quantities of the current state."""
+        mujoco.mj_forward(self.model, self.data)
+
+    def rollout(self, nstep: int, record: tuple[str, ...], ids: object,
+                out: dict[str, Array]) -> dict[str, Array]:
+        """``nstep`` physics steps; ``qfrc_actuator`` after the first (all the loop logs)."""
+        model, data, step = self.model, self.data, mujoco.mj_step
+        step(model, data)
+        out["qfrc_actuator"][0, 0] = data.qfrc_actuator
+        for _ in range(nstep - 1):
+            step(model, data)
+        return out

@@ -1,7 +1,9 @@
 """The one resolver: a registered name, a JSON or TOML file and ``--set`` overrides -> Scenario.
 
 - a registered name (``paper``) is :data:`testbed.scenarios.registry.SCENARIOS`' entry;
-- a ``.json`` file is a whole scenario (the fields of :meth:`Scenario.to_dict`);
+- a ``.json`` file is a whole scenario (every field of :meth:`Scenario.to_dict`; a file that
+  lacks one is refused rather than filled with defaults), or names a ``base`` and holds
+  overrides on it, like a TOML file;
 - a ``.toml`` file is overrides on a base scenario (``base = "paper"``, default ``nominal``),
   with the keys of :mod:`testbed.scenarios.overrides`;
 - ``--set KEY=VALUE`` overrides come last.
@@ -48,11 +50,40 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def _missing_fields(data: Mapping[str, Any], template: Mapping[str, Any],
+                    prefix: str = "") -> list[str]:
+    """Dotted names of the fields of ``template`` that ``data`` lacks (sections recursed)."""
+    out = []
+    for key, value in template.items():
+        if key not in data:
+            out.append(prefix + key)
+        elif isinstance(value, dict) and isinstance(data[key], Mapping):
+            out += _missing_fields(data[key], value, f"{prefix}{key}.")
+    return out
+
+
 def _load_json(path: Path) -> Scenario:
+    """A whole scenario (every field, as ``show --json`` writes), or overrides on a ``base``."""
     try:
         data = json.loads(_read_text(path))
     except json.JSONDecodeError as exc:
         raise ScenarioError(f"scenario file {str(path)!r} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: a scenario must be a JSON object, got "
+                            f"{type(data).__name__}")
+    if "base" in data:
+        base = data.pop("base")
+        if not isinstance(base, str):
+            raise ScenarioError(f"{path}: base must be a scenario name, got {base!r}")
+        try:
+            return apply_overrides(resolve_scenario(base), _flatten(data))
+        except ScenarioError as exc:
+            raise ScenarioError(f"{path}: {exc}") from None
+    missing = _missing_fields(data, Scenario(str(data.get("name") or "x")).to_dict())
+    if missing:
+        raise ScenarioError(
+            f"{path} is not a whole scenario: it lacks {', '.join(missing)}; write every field "
+            "(python -m testbed show --scenario NAME --json) or name a \"base\" scenario")
     return Scenario.from_dict(data)
 
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.reference import CirclePath
 from testbed.arm.types import Array
 from testbed.errors import ScenarioError
@@ -75,8 +76,11 @@ class Scenario:
     def __post_init__(self) -> None:
         if not self.name or not isinstance(self.name, str):
             raise ScenarioError(f"scenario name must be a non-empty string, got {self.name!r}")
-        if not (0 < self.duration_s <= 600):
-            raise ScenarioError(f"duration_s must be in (0, 600] s, got {self.duration_s!r}")
+        duration = self.duration_s
+        if (isinstance(duration, bool) or not isinstance(duration, int | float)
+                or not CONTROL_PERIOD_S <= duration <= 600):
+            raise ScenarioError(f"duration_s must be a number in [{CONTROL_PERIOD_S}, 600] s (at "
+                                f"least one control period), got {duration!r}")
         lo, hi = (float(v) for v in self.settle_window_s)
         if not 0 <= lo < hi <= self.duration_s:
             raise ScenarioError(

@@ -56,6 +56,8 @@ _NOT_ANALYSED = {
     "mpc": "not analysed: a constrained QP per step is a nonlinear, time-varying law",
     "pd": "not analysed: no stored analysis model",
     "pd_cbf": "not analysed: no stored analysis model",
+    "mu_cbf": "not analysed: the CBF-QP filter (a nonlinear projection) is outside the mu "
+              "analysis; only its linear part, the mu design, is analysed",
 }
 
 
@@ -112,15 +114,12 @@ def robustness(name: str) -> dict[str, Any]:
     Synthesized designs: mu over the uncertainty blocks alone, on the design's own model
     (``rs_mu_peak``, None for hinf, whose model has no Delta) and on the common classical-mu
     model (``common_rs_mu_peak``, Delta_p for every design); robust stability = the available
-    peak < 1, common model first. mu_cbf: mu's linear part, the filter is outside the analysis.
+    peak < 1, common model first. Every other controller is not analysed (``robust_stability``
+    None and a ``note`` that says why); mu_cbf does not borrow mu's result, since its CBF-QP
+    filter is outside the analysis.
     """
     from testbed.design.analysis import common_robustness, design_robustness
 
-    if name == "mu_cbf":
-        row = robustness("mu")
-        row.update(design="mu_cbf", note="linear part = mu; the CBF-QP filter (nonlinear "
-                   "projection) is outside the mu analysis")
-        return row
     if name not in ANALYSED:
         return {"design": name, "robust_stability": None,
                 "note": _NOT_ANALYSED.get(name, "not analysed: no stored analysis model")}
@@ -160,10 +159,18 @@ def monte_carlo(scenario: Scenario, controllers: Sequence[str], runs: int, out: 
 
 def mc_stats(rows: Sequence[dict[str, Any]], threshold: float,
              safe_rmse: float, band: float) -> dict[str, Any]:
-    """Table V statistics of one controller's Monte Carlo rows."""
+    """Table V statistics of one controller's Monte Carlo rows.
+
+    A run *failed* when its row has a ``failure`` or ``diverged``; ``failed`` counts them
+    (``diverged`` the diverged among them) and ``completed`` the others. Failed runs stay in
+    the denominator of every rate (collision, safety violation, success) and add no metric:
+    the counts ``collisions`` and ``safety_violations`` and the RMSE, clearance and min h
+    statistics are over the completed runs. No rows: every rate and statistic is None.
+    """
+    done = [r for r in rows if r.get("failure") is None and not r.get("diverged")]
 
     def col(key: str) -> np.ndarray:
-        return np.array([r[key] for r in rows if r.get(key) is not None], dtype=float)
+        return np.array([r[key] for r in done if r.get(key) is not None], dtype=float)
 
     def ok(r: dict[str, Any], thr: float, strict_safety: bool) -> bool:
         fine = (r.get("failure") is None and not r.get("diverged") and r.get("rmse_m") is not None
@@ -173,14 +180,18 @@ def mc_stats(rows: Sequence[dict[str, Any]], threshold: float,
     def stat(f: Callable[[np.ndarray], Any], values: np.ndarray, least: int = 1) -> Any:
         return float(f(values)) if values.size >= least else None
 
+    def rate(count: float) -> float | None:
+        return float(count) / n if n else None
+
     n = len(rows)
+    collisions = sum(bool(r.get("collision")) for r in done)
+    violations = sum(bool(r.get("safety_violation")) for r in done)
     rmse, clear, min_h = col("rmse_m"), col("min_clearance_m"), col("min_h_m")
     return {
-        "runs": n,
-        "failed": sum(r.get("failure") is not None for r in rows),
+        "runs": n, "completed": len(done), "failed": n - len(done),
         "diverged": sum(bool(r.get("diverged")) for r in rows),
-        "collision_rate": stat(np.mean, col("collision")),
-        "safety_violation_rate": stat(np.mean, col("safety_violation")),
+        "collisions": collisions, "safety_violations": violations,
+        "collision_rate": rate(collisions), "safety_violation_rate": rate(violations),
         "rmse_mean_m": stat(np.mean, rmse),
         "rmse_std_m": stat(lambda v: np.std(v, ddof=1), rmse, 2),
         "rmse_p2_5_m": stat(lambda v: np.percentile(v, 2.5), rmse),
@@ -189,10 +200,10 @@ def mc_stats(rows: Sequence[dict[str, Any]], threshold: float,
         "min_h_min_m": stat(np.min, min_h), "min_h_mean_m": stat(np.mean, min_h),
         "tv_u_mean": stat(np.mean, col("tv_u")),
         "campaign_cpu_ms_mean": stat(np.mean, col("cpu_ms_mean")),
-        "success_rate": float(np.mean([ok(r, threshold, True) for r in rows])),
-        "success_rate_no_collision": float(np.mean([ok(r, threshold, False) for r in rows])),
+        "success_rate": rate(sum(ok(r, threshold, True) for r in rows)),
+        "success_rate_no_collision": rate(sum(ok(r, threshold, False) for r in rows)),
         "success_sensitivity": {
-            f"{f:g}": float(np.mean([ok(r, f * safe_rmse + band, True) for r in rows]))
+            f"{f:g}": rate(sum(ok(r, f * safe_rmse + band, True) for r in rows))
             for f in SENSITIVITY_FACTORS},
     }
 
@@ -240,7 +251,8 @@ def run_study(scenario: Scenario, controllers: Sequence[str], out: str | Path, *
         "controllers": list(controllers), "timing_seeds": list(timing_seeds),
         "definitions": {
             "uncertainty_free": "same scenario and seed, uncertainty mode none",
-            "degradation_pct": "100 (RMSE - RMSE_uncertainty_free) / RMSE_uncertainty_free",
+            "degradation_pct": "100 (RMSE - RMSE_uncertainty_free) / RMSE_uncertainty_free, "
+                               "signed: an RMSE increase is positive",
             "safety_induced_rmse_m": safe_rmse,
             "success_threshold_m": threshold,
             "success_rule": f"no failure, no divergence, no collision, min h >= 0, RMSE < "

@@ -61,22 +61,26 @@ def robust_stability(row: Mapping[str, Any]) -> str:
     Parameters
     ----------
     row : Mapping
-        ``robust_stability`` (bool, or None when not analysed), ``common_rs_mu_peak``
-        (RS mu peak [-] on the common model), ``design`` and ``note``.
+        ``robust_stability`` (bool, or None when the design has no mu analysis of its own),
+        ``common_rs_mu_peak`` (RS mu peak [-] on the common model) and ``note``.
 
     Returns
     -------
     str
-        ``"yes, RS mu 0.812"`` (mu peak to three decimals; mu_cbf adds that only its linear
-        part is analysed), or the row's note when it was not analysed.
+        ``"yes, RS mu 0.812"`` (mu peak to three decimals), or the row's note (``"not
+        analysed: ..."``) when the design was not analysed: no design borrows another's result.
 
     """
     if row.get("robust_stability") is None:
-        return str(row.get("note", MISSING))
+        return str(row.get("note") or "not analysed")
     peak = row.get("common_rs_mu_peak")
-    extra = " (linear part mu; filter not analysed)" if row["design"] == "mu_cbf" else ""
     text = MISSING if peak is None else f"{peak:.3f}"
-    return f"{'yes' if row['robust_stability'] else 'no'}, RS mu {text}{extra}"
+    return f"{'yes' if row['robust_stability'] else 'no'}, RS mu {text}"
+
+
+def pct(v: float | None) -> str:
+    """A signed percentage with two decimals, e.g. ``"+8.90 %"``; ``"-"`` for None."""
+    return MISSING if v is None else f"{v:+.2f} %"
 
 
 def holds(condition: bool) -> str:

@@ -30,6 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
+from testbed.campaign.cli import positive_int
 from testbed.errors import ReproduceError
 from testbed.scenarios import Scenario
 from testbed.study.report import write_report
@@ -229,7 +230,7 @@ def add_command(subparsers: Any) -> None:
                               "README.md)")
     p.add_argument("--out", type=Path, default=Path("report"),
                    help="report directory (default report/)")
-    p.add_argument("--runs", type=int, default=DEFAULT_RUNS,
+    p.add_argument("--runs", type=positive_int, default=DEFAULT_RUNS,
                    help=f"Monte Carlo runs per controller (default {DEFAULT_RUNS})")
     p.add_argument("--quick", action="store_true",
                    help=f"small and fast: {QUICK_DURATION_S} s runs, 160x120 videos at 10 fps")
@@ -240,7 +241,8 @@ def add_command(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="run and campaign seed (default 0)")
     p.add_argument("--controllers", default=None,
                    help="comma-separated names (default: the paper's, testbed.study.compare)")
-    p.add_argument("--workers", type=int, default=None, help="Monte Carlo process-pool size")
+    p.add_argument("--workers", type=positive_int, default=None,
+                   help="Monte Carlo process-pool size (>= 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress output")
 
 

@@ -2,9 +2,14 @@
 
 Verdict rules, fixed for every claim: a *value* claim holds when ours is within
 ``VALUE_TOLERANCE`` (20 %) of the paper's; an *ordering* claim (A better than B) holds when the
-ordering holds in our measurement; a *bound* claim holds when the bound is satisfied. "not
-comparable" says why the number cannot be set beside ours (a quantity we do not have, a
-definition that differs, a tie that the metric cannot break).
+ordering holds in our measurement; a *bound* claim holds when the bound is satisfied. A claim
+that gives the paper's numbers and an ordering is judged on each part
+(:func:`~testbed.study.ledger.judge.all_of`: one failing part and it does not hold), and its
+reason says which part failed. "not comparable" says why the number cannot be set beside ours:
+a controller not in the study, a named missing input (:mod:`~testbed.study.ledger.inputs`: no
+Monte Carlo rows, a failed run, a None), a design without a mu analysis of its own, a tie that
+the metric cannot break. A reason states only what the comparison measured, or is empty; a
+Monte Carlo line says how many runs count and how many failed.
 
 The claims live by subject in :mod:`~testbed.study.ledger.safety` (Tables II, III),
 :mod:`~testbed.study.ledger.tracking` (Table IV, Fig. 9) and
@@ -41,7 +46,7 @@ CLAIMS: tuple[Claims, ...] = (
     safety.min_h_ordering,
     safety.mu_peak_drop,
     safety.table_iii_mu_peaks,
-    safety.mu_cbf_not_analysed,
+    safety.mu_cbf_own_analysis,
     safety.hinf_norm_ordering,
     safety.robust_stability,
     tracking.lowest_rmse,

@@ -77,9 +77,10 @@ def _table_v(r: Comparison) -> list[str]:
     return lines + ["", "CPU: per-call controller wall time from `simulate` on seeds "
                     f"{r['timing_seeds']} (the campaign's lockstep rows hold a per-run share of "
                     "a batched step, not comparable). 95 % interval: 2.5 and 97.5 percentiles. "
-                    "Failures / divergences: " + ", ".join(f"{n} {tv[n]['failed']}/"
-                                                           f"{tv[n]['diverged']}"
-                                                           for n in names) + "."]
+                    "Rates are over all runs, failed ones included; RMSE, clearance and min h "
+                    "over the completed runs. Failed runs (diverged among them): "
+                    + ", ".join(f"{n} {tv[n]['failed']} ({tv[n]['diverged']})"
+                                for n in names) + "."]
 
 
 def _paper_table_v(r: Comparison) -> list[str]:
@@ -103,7 +104,8 @@ def _ledger(r: Comparison) -> list[str]:
     """The claims ledger, verdicts in bold."""
     return ["## Claims ledger", "",
             f"Verdicts: value claims hold within {VALUE_TOLERANCE:.0%}; orderings hold when the "
-            "ordering holds; bounds when satisfied.", "",
+            "ordering holds; bounds when satisfied; a claim of several parts when every part "
+            "holds (the reason gives each part's verdict).", "",
             "| claim | source | paper | ours | verdict | reason |", "|---|---|---|---|---|---|",
             *(f"| {e['claim']} | {e['source']} | {e['paper']} | {e['ours']} "
               f"| **{e['verdict']}** | {e['reason']} |" for e in r["ledger"])]

@@ -1,20 +1,35 @@
 """Claims on tracking and commands: Table IV (single seeded runs) and Fig. 9 (smoothness).
 
 Numbers come from ``r["single"]``: RMSE and max error [m], settling time [s], degradation [%]
-(against the uncertainty-free run), total variation of the command TV(u) and its largest step
-[rad/s].
+(signed, against the uncertainty-free run: an RMSE increase is positive, as in
+``r["definitions"]["degradation_pct"]``), total variation of the command TV(u) and its
+largest step [rad/s]. A missing number (a failed run, a None metric) is named, never zero.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
+import testbed.study.ledger.inputs as inputs
 from testbed.study import fmt
-from testbed.study.ledger.judge import Comparison, Measured, claim
+from testbed.study.ledger.judge import Comparison, Measured, all_of, claim
 from testbed.study.paper import DEGRADATION_RESOLUTION
 
 #: The Table IV controllers, in the paper's RMSE order (largest first).
 RMSE_ORDER = ("ctc", "mpc", "hinf", "mu", "mu_cbf", "dsa_mu")
+
+
+def _settling(r: Comparison) -> dict[str, float]:
+    """Settling times [s] of the controllers that settled (None: not settled, left out)."""
+    return {n: v for n in r["controllers"]
+            if (v := inputs.single_row(r, n)["settling_time_s"]) is not None}
+
+
+def _band(r: Comparison) -> tuple[str, str]:
+    """The settling rule of this scenario: ``("the 3.0 mm band", "the window 2-2.5 s")``."""
+    sc = r["scenario"]
+    w0, w1 = sc["settle_window_s"]
+    return f"the {1e3 * sc['settle_band_m']:.1f} mm band", f"the window {w0:g}-{w1:g} s"
 
 
 def _lowest(r: Comparison, key: str, paper_value: float, unit: str) -> Measured:
@@ -34,31 +49,35 @@ def _lowest(r: Comparison, key: str, paper_value: float, unit: str) -> Measured:
     Returns
     -------
     Measured
-        A tie of settling times is "not comparable"; no DSA-mu value "does not hold".
+        A tie of settling times is "not comparable"; DSA-mu not settled "does not hold".
 
     """
-    s = r["single"]
-    vals = {n: s[n][key] for n in r["controllers"] if s[n].get(key) is not None}
-    best = min(vals, key=vals.__getitem__)
-    ours = s["dsa_mu"][key]
-    if ours is None:
-        return ("DSA-mu: not settled within the window" if key == "settling_time_s"
-                else "DSA-mu: no measurement", fmt.DOES_NOT_HOLD,
-                "no value to compare (the run did not settle or failed)")
     write: Callable[[float], str] = fmt.mm if unit == "m" else (lambda v: f"{v:.3g} s")
+    if key == "settling_time_s":
+        vals = _settling(r)
+        if "dsa_mu" not in vals:
+            band, window = _band(r)
+            return ("DSA-mu: not settled", fmt.DOES_NOT_HOLD,
+                    f"DSA-mu's error is outside {band} at the end of {window}")
+    else:
+        vals = {n: inputs.single(r, n, key) for n in r["controllers"]}
+    ours = vals["dsa_mu"]
+    best = min(vals, key=vals.__getitem__)
     tie = [n for n, v in vals.items() if v == ours]
-    if key == "settling_time_s" and len(tie) > 1:
+    if key == "settling_time_s" and len(tie) > 1 and vals[best] == ours:
         others = ", ".join(t for t in tie if t != "dsa_mu")
-        return (f"DSA-mu {write(ours)}, tied with {others}",
-                fmt.NOT_COMPARABLE, "the disturbance never drives these controllers "
-                "out of the 3 mm band after 5 s; the paper gives no band")
-    safe = {n: v for n, v in vals.items() if s[n]["min_h_m"] >= 0}
+        band, window = _band(r)
+        how = (f"never left {band} in {window}" if ours == 0 else
+               f"entered {band} for good at the same time in {window}")
+        return (f"DSA-mu {write(ours)}, tied with {others}", fmt.NOT_COMPARABLE,
+                f"a tie: these runs {how}")
+    safe = {n: v for n, v in vals.items() if inputs.single(r, n, "min_h_m") >= 0}
     best_safe = min(safe, key=safe.__getitem__) if safe else None
     among = f"; among safe runs (min h >= 0): {best_safe} {write(safe[best_safe])}" if (
         best_safe) else ""
     return (f"DSA-mu {write(ours)}; lowest: {best} {write(vals[best])}{among}",
-            fmt.holds(best == "dsa_mu"), f"value {fmt.value_holds(ours, paper_value)} "
-            f"(paper {paper_value})")
+            fmt.holds(best == "dsa_mu"), f"value {write(ours)} vs paper {write(paper_value)}: "
+            f"{fmt.value_holds(ours, paper_value)}")
 
 
 @claim(("dsa_mu",), "DSA-mu has the lowest RMSE of all controllers", "Table IV", "0.008")
@@ -80,72 +99,85 @@ def shortest_settling(r: Comparison) -> Measured:
     return _lowest(r, "settling_time_s", 0.61, "s")
 
 
+def _degradation(r: Comparison) -> dict[str, float]:
+    """Signed degradation [%] of every controller (an RMSE increase is positive); never None."""
+    return {n: inputs.single(r, n, "degradation_pct") for n in r["controllers"]}
+
+
 @claim(("dsa_mu",), "DSA-mu has the lowest performance degradation (8.9 %)", "Table IV", "8.9 %")
 def lowest_degradation(r: Comparison) -> Measured:
-    """Ordering: DSA-mu's |degradation| [%] smallest; within ``DEGRADATION_RESOLUTION``: a tie."""
-    s = r["single"]
-    vals = {n: abs(s[n]["degradation_pct"]) for n in r["controllers"]
-            if s[n].get("degradation_pct") is not None}
+    """Ordering: DSA-mu's signed degradation [%] lowest; closer than the resolution: a tie."""
+    vals = _degradation(r)
     best = min(vals, key=vals.__getitem__)
-    d = s["dsa_mu"]["degradation_pct"]
+    d = vals["dsa_mu"]
+    value = f"value {fmt.pct(d)} vs paper +8.9 %: {fmt.value_holds(d, 8.9)}"
     tied = sorted(n for n, v in vals.items() if v - vals[best] < DEGRADATION_RESOLUTION)
     if len(tied) > 1 and "dsa_mu" in tied:
-        return (f"DSA-mu {d:.2f} %; within {DEGRADATION_RESOLUTION:g} point of the smallest: "
-                f"{', '.join(tied)}", fmt.NOT_COMPARABLE, "a tie: the +-20 % masses barely "
-                f"change any RMSE here (stiff velocity servo); value {fmt.value_holds(d, 8.9)}")
-    return (f"DSA-mu {d:.2f} %; smallest |degradation|: {best} {vals[best]:.2f} %",
-            fmt.holds(best == "dsa_mu"), f"value {fmt.value_holds(d, 8.9)}")
+        lo, hi = min(vals[n] for n in tied), max(vals[n] for n in tied)
+        return (f"DSA-mu {fmt.pct(d)}; within {DEGRADATION_RESOLUTION:g} point of the lowest: "
+                f"{', '.join(tied)}", fmt.NOT_COMPARABLE,
+                f"a tie: {len(tied)} degradations between {fmt.pct(lo)} and {fmt.pct(hi)}; "
+                + value)
+    return (f"DSA-mu {fmt.pct(d)}; lowest: {best} {fmt.pct(vals[best])}",
+            fmt.holds(best == "dsa_mu"), value)
 
 
 @claim(("ctc",), "CTC has the largest tracking error and degradation", "Table IV, Sec. V",
        "0.062 m, 52.3 %")
 def ctc_worst(r: Comparison) -> Measured:
-    """Ordering: CTC has the largest RMSE [m] and the largest degradation [%] (None as 0)."""
-    s = r["single"]
-    rm = {n: s[n]["rmse_m"] for n in r["controllers"]}
-    dg = {n: s[n]["degradation_pct"] or 0.0 for n in r["controllers"]}
-    return (f"CTC RMSE {fmt.mm(rm['ctc'])} (largest: {max(rm, key=rm.__getitem__)}), "
-            f"degradation {dg['ctc']:.0f} % (largest: {max(dg, key=dg.__getitem__)})",
-            fmt.holds(max(rm, key=rm.__getitem__) == "ctc"
-                      and max(dg, key=dg.__getitem__) == "ctc"), "")
+    """Ordering: CTC has the largest RMSE [m] and the largest signed degradation [%]."""
+    rm = {n: inputs.single(r, n, "rmse_m") for n in r["controllers"]}
+    dg = _degradation(r)
+    top_rm, top_dg = max(rm, key=rm.__getitem__), max(dg, key=dg.__getitem__)
+    verdict, reason = all_of([(f"largest RMSE {top_rm}", fmt.holds(top_rm == "ctc")),
+                              (f"largest degradation {top_dg}", fmt.holds(top_dg == "ctc"))])
+    return (f"CTC RMSE {fmt.mm(rm['ctc'])} (largest: {top_rm} {fmt.mm(rm[top_rm])}), "
+            f"degradation {fmt.pct(dg['ctc'])} (largest: {top_dg} {fmt.pct(dg[top_dg])})",
+            verdict, reason)
 
 
 @claim(RMSE_ORDER, "RMSE ordering CTC > MPC > H-inf > mu > mu-CBF > DSA-mu", "Table IV",
        "0.062 > 0.043 > 0.034 > 0.021 > 0.0123 > 0.0080")
 def rmse_ordering(r: Comparison) -> Measured:
     """Ordering: the single-run RMSEs [m] fall in the paper's order."""
-    s = r["single"]
-    return (" > ".join(sorted(RMSE_ORDER, key=lambda n: -s[n]["rmse_m"])),
-            fmt.holds(all(s[a]["rmse_m"] > s[b]["rmse_m"]
-                          for a, b in zip(RMSE_ORDER, RMSE_ORDER[1:], strict=False))), "")
+    rm = {n: inputs.single(r, n, "rmse_m") for n in RMSE_ORDER}
+    return (" > ".join(sorted(RMSE_ORDER, key=lambda n: -rm[n])),
+            fmt.holds(all(rm[a] > rm[b] for a, b in zip(RMSE_ORDER, RMSE_ORDER[1:],
+                                                          strict=False))), "")
 
 
 @claim(("mu", "mu_cbf"), "the CBF filter improves mu's tracking (0.021 -> 0.0123 m)",
        "Table IV, Sec. V", "0.021 -> 0.0123 m")
 def cbf_improves_mu(r: Comparison) -> Measured:
-    """Ordering: mu-CBF's RMSE [m] below mu's."""
-    s = r["single"]
-    return (f"{fmt.mm(s['mu']['rmse_m'])} -> {fmt.mm(s['mu_cbf']['rmse_m'])}",
-            fmt.holds(s["mu_cbf"]["rmse_m"] < s["mu"]["rmse_m"]),
-            "the detour is a tracking error; unfiltered mu tracks through the ring")
+    """Ordering: mu-CBF's RMSE [m] below mu's (min h [m] of both in the reason)."""
+    rm = {n: inputs.single(r, n, "rmse_m") for n in ("mu", "mu_cbf")}
+    h = {n: inputs.single(r, n, "min_h_m") for n in ("mu", "mu_cbf")}
+    return (f"{fmt.mm(rm['mu'])} -> {fmt.mm(rm['mu_cbf'])}",
+            fmt.holds(rm["mu_cbf"] < rm["mu"]),
+            f"min h: mu {fmt.cm(h['mu'])}, mu-CBF {fmt.cm(h['mu_cbf'])}")
+
+
+def _commands(r: Comparison, name: str) -> tuple[float, float]:
+    """TV(u) and the largest command step [rad/s] of ``name``'s single run."""
+    return inputs.single(r, name, "tv_u"), inputs.single(r, name, "du_max")
 
 
 @claim(("dsa_mu", "mu_cbf"), "DSA-mu commands are smoother than mu-CBF's (no chattering)",
        "Sec. V, Fig. 9", "qualitative")
 def smoother_than_cbf(r: Comparison) -> Measured:
     """Ordering: DSA-mu's TV(u) and largest command step [rad/s] both below mu-CBF's."""
-    a, b = r["single"]["dsa_mu"], r["single"]["mu_cbf"]
-    return (f"TV(u) {a['tv_u']:.2f} vs {b['tv_u']:.2f} rad/s; max step {a['du_max']:.3f} vs "
-            f"{b['du_max']:.3f} rad/s",
-            fmt.holds(a["tv_u"] < b["tv_u"] and a["du_max"] < b["du_max"]), "")
+    (tv_a, du_a), (tv_b, du_b) = _commands(r, "dsa_mu"), _commands(r, "mu_cbf")
+    return (f"TV(u) {tv_a:.2f} vs {tv_b:.2f} rad/s; max step {du_a:.3f} vs {du_b:.3f} rad/s",
+            fmt.holds(tv_a < tv_b and du_a < du_b), "")
 
 
 @claim(("mu", "mu_cbf"), "the cascaded CBF-QP filter adds steep corrections / chatter",
        "Sec. V, Fig. 9", "qualitative")
 def cbf_chatter(r: Comparison) -> Measured:
     """Bound: the filter raises TV(u) [rad/s] by > 10 % or the largest step 2x over mu's."""
-    a, b = r["single"]["mu"], r["single"]["mu_cbf"]
-    return (f"TV(u) mu {a['tv_u']:.2f} -> mu-CBF {b['tv_u']:.2f} rad/s; max step "
-            f"{a['du_max']:.3f} -> {b['du_max']:.3f} rad/s",
-            fmt.holds(b["tv_u"] > 1.1 * a["tv_u"] or b["du_max"] > 2 * a["du_max"]),
-            "holds if the filter raises TV(u) by > 10 % or the largest step 2x")
+    (tv_a, du_a), (tv_b, du_b) = _commands(r, "mu"), _commands(r, "mu_cbf")
+    tv_x = tv_b / tv_a if tv_a > 0 else float("inf")
+    du_x = du_b / du_a if du_a > 0 else float("inf")
+    return (f"TV(u) mu {tv_a:.2f} -> mu-CBF {tv_b:.2f} rad/s; max step {du_a:.3f} -> "
+            f"{du_b:.3f} rad/s", fmt.holds(tv_x > 1.1 or du_x > 2),
+            f"TV(u) x{tv_x:.2f} (bound > 1.1), max step x{du_x:.2f} (bound > 2)")

@@ -1,0 +1,176 @@
+"""Matched safety: each safety-aware design's tracking against its violation rate, knob by knob.
+
+Every safety-aware controller has one safety knob (:mod:`controllers.knobs`: ``h_act`` of a
+safety signal, ``d_m`` of a CBF filter or MPC). :func:`run_frontier` sweeps it on the same
+seeds for every controller (the campaign's seeds, so the ideal tracker sees the same belief
+draws), in batched lockstep, and gives per knob value: the violation rate (failed runs count
+as violations, and are counted apart), the 0.1 % quantile of min h, the mean RMSE, the mean
+obstacle-window RMSE, the largest error and the mean TV(u) over the window. Beside them the
+belief-aware ideal (:mod:`testbed.study.ideal`) gives the physical floor.
+
+The matched-safety table takes each controller at the smallest knob value with zero
+violations in the N runs (and at <= 1 %), and its RMSE ratio to the ideal at the same
+violation level: the ideal at the smallest margin that reaches it on the same seeds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from controllers.knobs import knob_name, margin_of, with_margin
+from controllers.registry import make_controller
+from testbed.errors import ControllerError
+from testbed.runner.batched import batch_metrics
+from testbed.scenarios import Scenario
+from testbed.study.ideal import IdealStudy, campaign_seeds, ideal_study
+
+#: The safety-aware designs the frontier compares by default (those that can be built).
+FRONTIER_CONTROLLERS: tuple[str, ...] = ("dsa_mu", "dsa_mu_task", "mu_cbf", "mu_cbf_aw",
+                                         "mpc", "mpc_task", "pd_repulsive", "mu_proj")
+#: Knob grids [m]: activation levels and distance margins.
+DEFAULT_GRIDS: dict[str, tuple[float, ...]] = {
+    "h_act": (0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.05),
+    "d_m": (0.0, 0.005, 0.01, 0.015, 0.02, 0.025),
+    "m": (0.01, 0.0125, 0.015, 0.0175, 0.02, 0.025),
+}
+#: The "at most 1 %" violation level of the matched-safety table.
+LOW_VIOLATION_RATE = 0.01
+
+
+@dataclass
+class Point:
+    """One knob value of one controller over the N seeds."""
+
+    margin_m: float
+    runs: int
+    failed: int
+    violated: int
+    rmse_m: float | None
+    window_rmse_m: float | None
+    max_error_m: float | None
+    min_h_q001_m: float | None
+    tv_u_window: float | None
+    #: min h of each run [m], in seed order (None for a failed run).
+    min_h_runs: list[float | None] = field(default_factory=list)
+
+    @property
+    def violation_rate(self) -> float:
+        """Runs with min h < 0 or failed, over all runs."""
+        return (self.violated + self.failed) / self.runs
+
+
+@dataclass
+class Frontier:
+    """The sweep: per controller its knob and points, the seeds, the ideal."""
+
+    scenario: Scenario
+    seeds: list[int]
+    knobs: dict[str, str]
+    curves: dict[str, list[Point]]
+    ideal: IdealStudy
+    defaults: dict[str, float | None] = field(default_factory=dict)
+
+
+def _mean(values: Sequence[float | None]) -> float | None:
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    return float(np.mean(finite)) if finite else None
+
+
+def summarize_point(margin: float, rows: Sequence[Mapping[str, Any]]) -> Point:
+    """A knob value's statistics from its metrics rows (failed runs apart, never averaged)."""
+    ok = [r for r in rows if not r.get("diverged") and r.get("failure") is None]
+    min_h = [r["min_h_m"] for r in ok if r.get("min_h_m") is not None]
+    return Point(
+        margin_m=float(margin), runs=len(rows), failed=len(rows) - len(ok),
+        violated=sum(1 for r in ok if r.get("safety_violation")),
+        rmse_m=_mean([r.get("rmse_m") for r in ok]),
+        window_rmse_m=_mean([r.get("obstacle_window_rmse_m") for r in ok]),
+        max_error_m=max((r["max_error_m"] for r in ok if r.get("max_error_m") is not None),
+                        default=None),
+        min_h_q001_m=float(np.quantile(min_h, 0.001)) if min_h else None,
+        tv_u_window=_mean([r.get("tv_u_window") for r in ok]),
+        min_h_runs=[None if r.get("failure") is not None else r.get("min_h_m") for r in rows],
+    )
+
+
+def available(names: Sequence[str]) -> list[str]:
+    """The names that build into a controller with a safety knob (others are left out)."""
+    out = []
+    for name in names:
+        try:
+            if knob_name(make_controller(name)) is not None:
+                out.append(name)
+        except ControllerError:
+            continue
+    return out
+
+
+def run_frontier(scenario: Scenario, controllers: Sequence[str], runs: int, *, seed: int = 0,
+                 grids: Mapping[str, Sequence[float]] | None = None, nthread: int = 0,
+                 on_point: Callable[[str, Point], None] | None = None) -> Frontier:
+    """Sweep each controller's knob over its grid on the same ``runs`` seeds.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The experiment.
+    controllers : sequence of str
+        Registered names of safety-aware controllers.
+    runs : int
+        Seeds per knob value (the campaign's seeds for ``seed``).
+    seed : int
+        Campaign seed.
+    grids : mapping, optional
+        Knob values per knob name ("h_act", "d_m") [m]; default :data:`DEFAULT_GRIDS`.
+    nthread : int
+        Physics threads of the lockstep batches (0: every CPU).
+    on_point : callable, optional
+        Called after each point (progress).
+
+    """
+    grids = {**DEFAULT_GRIDS, **(grids or {})}
+    seeds = campaign_seeds(scenario, runs, seed)
+    ideal = ideal_study(scenario, seeds)
+    knobs, curves, defaults = {}, {}, {}
+    for name in controllers:
+        base = make_controller(name)
+        knob = knob_name(base)
+        if knob is None:
+            raise ControllerError(f"{name} has no safety knob; the frontier compares "
+                                  "safety-aware controllers only")
+        knobs[name], defaults[name], curves[name] = knob, margin_of(base), []
+        for margin in grids[knob]:
+            rows = batch_metrics(scenario, with_margin(base, margin), seeds, nthread=nthread)
+            point = summarize_point(margin, rows)
+            curves[name].append(point)
+            if on_point is not None:
+                on_point(name, point)
+    return Frontier(scenario, list(seeds), knobs, curves, ideal, defaults)
+
+
+def ideal_at(ideal: IdealStudy, rate: float) -> dict[str, float] | None:
+    """The ideal at the smallest margin whose violation rate is at most ``rate``."""
+    ok = np.flatnonzero(ideal.violation_rate <= rate + 1e-12)
+    if not ok.size:
+        return None
+    row = ideal.table()[int(ok[0])]
+    return row
+
+
+def matched(frontier: Frontier, rate: float = 0.0) -> list[dict[str, Any]]:
+    """Each controller at its smallest knob value with violation rate <= ``rate``."""
+    out = []
+    for name, points in frontier.curves.items():
+        ok = [p for p in points if p.violation_rate <= rate + 1e-12]
+        best = min(ok, key=lambda p: p.margin_m) if ok else None
+        ref = ideal_at(frontier.ideal, best.violation_rate if best else rate)
+        ratio = (best.rmse_m / ref["rmse_m"] if best and best.rmse_m is not None and ref
+                 else None)
+        out.append({"controller": name, "knob": frontier.knobs[name],
+                    "point": best, "ideal": ref, "ratio_to_ideal": ratio})
+    return out

@@ -1,0 +1,84 @@
+"""``python -m testbed frontier``: the matched-safety sweep from the command line."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from testbed.campaign.cli import positive_int
+from testbed.errors import TestbedError
+from testbed.scenarios import resolve_scenario
+from testbed.study import fmt
+from testbed.study.frontier import FRONTIER_CONTROLLERS, available, run_frontier
+from testbed.study.frontier_files import FRONTIER_MD, write_frontier
+
+
+def non_negative_int(text: str) -> int:
+    """Argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
+
+
+def add_command(subparsers: Any,
+                scenario_options: Callable[[argparse.ArgumentParser], None]) -> None:
+    """The ``frontier`` subcommand (scenario options as every scenario command has them)."""
+    fr = subparsers.add_parser(
+        "frontier", help="matched safety: sweep each safety knob on the same seeds; RMSE "
+        "against violation rate, beside the belief-aware ideal")
+    scenario_options(fr)
+    fr.add_argument("--controllers", default=None,
+                    help="comma-separated safety-aware names (default: every built one of "
+                    "dsa_mu, dsa_mu_task, mu_cbf, mu_cbf_aw, mpc, mpc_task, pd_repulsive, "
+                    "mu_proj)")
+    fr.add_argument("--runs", type=positive_int, default=100,
+                    help="seeds per knob value (default 100)")
+    fr.add_argument("--seed", type=non_negative_int, default=0, help="campaign seed (default 0)")
+    fr.add_argument("--grid", action="append", default=[], metavar="KNOB=M1,M2,...",
+                    help="knob values [m], e.g. --grid d_m=0,0.01,0.02 (knobs: h_act, d_m, m)")
+    fr.add_argument("--out", type=Path, default=Path("out/frontier"), help="output directory")
+    fr.add_argument("--no-progress", action="store_true", help="no progress lines")
+
+
+def run_command(args: argparse.Namespace) -> int | None:
+    """Run ``frontier`` if that is the command; None otherwise."""
+    return _run(args) if args.command == "frontier" else None
+
+
+def _grids(items: Sequence[str]) -> dict[str, tuple[float, ...]]:
+    out = {}
+    for item in items:
+        knob, sep, values = item.partition("=")
+        try:
+            if not sep or knob not in ("h_act", "d_m", "m"):
+                raise ValueError
+            out[knob] = tuple(float(v) for v in values.split(","))
+        except ValueError:
+            raise TestbedError(f"--grid needs KNOB=M1,M2,... with KNOB h_act, d_m or m and "
+                               f"values in metres, got {item!r}") from None
+    return out
+
+
+def _run(args: argparse.Namespace) -> int:
+    scenario = resolve_scenario(args.scenario, args.scenario_file, args.set)
+    names = available(FRONTIER_CONTROLLERS) if args.controllers is None else [
+        n.strip() for n in args.controllers.split(",") if n.strip()]
+    grids = _grids(args.grid)
+
+    def progress(name: str, p: Any) -> None:
+        if not args.no_progress:
+            print(f"{name} at {p.margin_m * 1e3:.1f} mm: violations {p.violated + p.failed}/"
+                  f"{p.runs}, RMSE {fmt.number(p.rmse_m, 1e3, 4)} mm", flush=True)
+
+    frontier = run_frontier(scenario, names, args.runs, seed=args.seed, grids=grids,
+                            on_point=progress)
+    write_frontier(frontier, args.out)
+    print((args.out / FRONTIER_MD).read_text())
+    print(f"written: {args.out}/frontier.json, frontier.md, frontier.png")
+    return 0

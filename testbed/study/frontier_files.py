@@ -1,0 +1,112 @@
+"""The frontier's files: its data, the matched-safety table and the Pareto figure.
+
+``frontier.json`` holds every point, ``frontier.md`` the matched-safety tables, and
+``frontier.png`` the RMSE against the violation rate and against the 0.1 % quantile of min h,
+one curve per controller, with the belief-aware ideal's curve.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from testbed.study import fmt  # noqa: E402
+from testbed.study.frontier import LOW_VIOLATION_RATE, Frontier, matched  # noqa: E402
+
+#: Files written into the output folder.
+FRONTIER_JSON, FRONTIER_MD, FRONTIER_PNG = "frontier.json", "frontier.md", "frontier.png"
+
+
+def frontier_dict(frontier: Frontier) -> dict[str, Any]:
+    """Plain data of the sweep and both matched-safety tables (JSON-ready)."""
+    def point(p: Any) -> dict[str, Any] | None:
+        return None if p is None else dataclasses.asdict(p) | {
+            "violation_rate": p.violation_rate}
+
+    def rows(rate: float) -> list[dict[str, Any]]:
+        return [dict(r, point=point(r["point"])) for r in matched(frontier, rate)]
+
+    return {
+        "scenario": frontier.scenario.to_dict(), "runs": len(frontier.seeds),
+        "seeds": frontier.seeds, "knobs": frontier.knobs, "defaults": frontier.defaults,
+        "curves": {n: [point(p) for p in ps] for n, ps in frontier.curves.items()},
+        "ideal": frontier.ideal.table(),
+        "ideal_smallest_safe_margin_m": frontier.ideal.smallest_safe_margin(),
+        "matched_zero": rows(0.0), "matched_low": rows(LOW_VIOLATION_RATE),
+    }
+
+
+def _mm(v: float | None) -> str:
+    """A length in mm for a table whose header carries the unit."""
+    return fmt.number(v, 1e3, 4)
+
+
+def markdown(data: dict[str, Any]) -> str:
+    """The matched-safety tables: zero violations, then at most 1 %."""
+    lines = [f"# Matched safety on `{data['scenario']['name']}` ({data['runs']} runs per knob "
+             "value, the same seeds for every controller)", "",
+             "Violation: min h < 0 at the true obstacle, or a failed run. Ideal: the belief-aware "
+             "ideal tracker at the smallest margin with at most the same violation rate on the "
+             f"same seeds (smallest margin with none: "
+             f"{fmt.mm(data['ideal_smallest_safe_margin_m'])}).", ""]
+    for key, title in (("matched_zero", "zero violations"),
+                       ("matched_low", f"at most {LOW_VIOLATION_RATE:.0%} violations")):
+        lines += [f"## Each controller at the smallest knob value with {title}", "",
+                  "| controller | knob [mm] | violations | failed | RMSE [mm] | window RMSE [mm] "
+                  "| max error [mm] | TV(u) window | ideal RMSE [mm] | ratio to ideal |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for row in data[key]:
+            p, ideal = row["point"], row["ideal"]
+            if p is None:
+                lines.append(f"| {row['controller']} | none of the grid | | | | | | | | |")
+                continue
+            lines.append(
+                f"| {row['controller']} | {row['knob']} = {_mm(p['margin_m'])} "
+                f"| {p['violated']} / {p['runs']} | {p['failed']} | {_mm(p['rmse_m'])} "
+                f"| {_mm(p['window_rmse_m'])} | {_mm(p['max_error_m'])} "
+                f"| {fmt.number(p['tv_u_window'])} | {_mm(ideal['rmse_m'] if ideal else None)}"
+                f" | {fmt.number(row['ratio_to_ideal'])} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def figure(data: dict[str, Any], path: Path) -> Path:
+    """RMSE against violation rate and against the 0.1 % quantile of min h."""
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    ideal = data["ideal"]
+    for ax, key, scale, label in ((left, "violation_rate", 100, "runs violating h >= 0 [%]"),
+                                  (right, "min_h_q001_m", 1e3, "0.1 % quantile of min h [mm]")):
+        ax.plot([r[key] * scale for r in ideal], [r["rmse_m"] * 1e3 for r in ideal], "k--",
+                lw=1.2, label="belief-aware ideal")
+        for name, points in data["curves"].items():
+            pts = [p for p in points if p["rmse_m"] is not None and p.get(key) is not None]
+            ax.plot([p[key] * scale for p in pts], [p["rmse_m"] * 1e3 for p in pts], "o-",
+                    ms=4, label=name)
+        ax.set_xlabel(label)
+        ax.set_ylabel("RMSE [mm]")
+        ax.grid(alpha=0.3)
+    right.axvline(0.0, color="0.5", lw=0.8)
+    left.legend(fontsize=8)
+    fig.suptitle(f"Matched safety on {data['scenario']['name']}: {data['runs']} runs per point")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_frontier(frontier: Frontier, out: str | Path) -> dict[str, Any]:
+    """Write the three files into ``out``; returns the JSON data."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = frontier_dict(frontier)
+    (out / FRONTIER_JSON).write_text(json.dumps(fmt.jsonable(data), indent=2) + "\n")
+    (out / FRONTIER_MD).write_text(markdown(data) + "\n")
+    figure(data, out / FRONTIER_PNG)
+    return data

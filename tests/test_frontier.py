@@ -1,0 +1,77 @@
+"""The matched-safety frontier: reproducible under a seed, the same seeds for every controller."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import shortened
+from controllers.knobs import with_margin
+from controllers.registry import make_controller
+from testbed.runner import simulate
+from testbed.study.frontier import Point, matched, run_frontier, summarize_point
+from testbed.study.frontier_files import write_frontier
+from testbed.study.ideal import campaign_seeds
+
+GRIDS = {"h_act": (0.02, 0.04), "d_m": (0.0, 0.02)}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return shortened("paper", 2.6)  # the obstacle arc is inside 1.5-2.5 s
+
+
+@pytest.fixture(scope="module")
+def frontier(scenario):
+    return run_frontier(scenario, ["pd_repulsive", "pd_cbf"], 3, seed=4, grids=GRIDS)
+
+
+def test_the_frontier_is_reproducible_under_its_seed(scenario, frontier, tmp_path) -> None:
+    again = run_frontier(scenario, ["pd_repulsive", "pd_cbf"], 3, seed=4, grids=GRIDS)
+    a = write_frontier(frontier, tmp_path / "a")
+    b = write_frontier(again, tmp_path / "b")
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    assert (tmp_path / "a" / "frontier.png").stat().st_size > 10_000
+    other = run_frontier(scenario, ["pd_cbf"], 3, seed=5, grids=GRIDS)
+    assert other.seeds != frontier.seeds
+
+
+def test_every_controller_sees_the_campaign_seeds(scenario, frontier) -> None:
+    assert frontier.seeds == campaign_seeds(scenario, 3, 4)
+    assert list(frontier.ideal.seeds) == frontier.seeds
+    for name, margin, index in (("pd_repulsive", 0.04, 1), ("pd_cbf", 0.02, 2)):
+        point = next(p for p in frontier.curves[name] if p.margin_m == margin)
+        run = simulate(scenario, with_margin(make_controller(name), margin),
+                       frontier.seeds[index])
+        # the batched CBF projects exactly where the single filter's QP agrees to 1e-9 rad/s
+        assert point.min_h_runs[index] == pytest.approx(run.metrics["min_h_m"], abs=1e-8)
+    assert frontier.curves["pd_repulsive"][0].min_h_runs != frontier.curves["pd_cbf"][0].min_h_runs
+
+
+def test_more_margin_gives_more_clearance_and_more_error(frontier) -> None:
+    for points in frontier.curves.values():
+        low, high = points
+        assert high.min_h_q001_m > low.min_h_q001_m and high.rmse_m > low.rmse_m
+
+
+def test_failed_runs_are_violations_and_are_counted_apart() -> None:
+    ok = {"rmse_m": 0.01, "min_h_m": 0.002, "safety_violation": False, "failure": None,
+          "diverged": False, "max_error_m": 0.02}
+    bad = dict(ok, failure="unstable: tracking error", diverged=True, rmse_m=1.2)
+    point = summarize_point(0.01, [ok, ok, bad])
+    assert (point.runs, point.failed, point.violated) == (3, 1, 0)
+    assert point.violation_rate == pytest.approx(1 / 3) and point.rmse_m == 0.01
+
+
+def test_matched_takes_the_smallest_safe_knob_and_the_ideal_at_that_rate(frontier) -> None:
+    rows = {r["controller"]: r for r in matched(frontier, 0.0)}
+    for name, points in frontier.curves.items():
+        safe = [p for p in points if p.violation_rate == 0]
+        chosen = rows[name]["point"]
+        assert chosen is (min(safe, key=lambda p: p.margin_m) if safe else None)
+        if chosen is not None:
+            ideal = rows[name]["ideal"]
+            assert ideal["violation_rate"] == 0
+            assert rows[name]["ratio_to_ideal"] == pytest.approx(chosen.rmse_m / ideal["rmse_m"])
+    assert isinstance(frontier.curves["pd_cbf"][0], Point)
