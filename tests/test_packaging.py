@@ -27,10 +27,27 @@ def _skip(folder: str, names: list[str]) -> set[str]:
     return top | set(_ANYWHERE(folder, names))
 
 
+def _copy_source(src: Path) -> None:
+    """The files a clean checkout would have: git's tracked and not-ignored ones, else the tree.
+
+    Copying what git would commit (not the working tree) catches a source file that an ignore
+    pattern hides from every clone.
+    """
+    listed = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+                            cwd=ROOT, capture_output=True, text=True)
+    if listed.returncode != 0:  # not a git checkout (an sdist, say): the tree as it is
+        shutil.copytree(ROOT, src, ignore=_skip)
+        return
+    for rel in listed.stdout.splitlines():
+        if (ROOT / rel).is_file():
+            (src / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, src / rel)
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
     src = tmp_path_factory.mktemp("src") / "tree"
-    shutil.copytree(ROOT, src, ignore=_skip)
+    _copy_source(src)
     out = tmp_path_factory.mktemp("wheel")
     proc = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",

@@ -1,0 +1,174 @@
+"""The report's tables: the claims ledger, Tables II-V (the paper's beside ours), the scenarios.
+
+A table is plain data: ``id``, ``title``, ``note``, ``headers`` and ``rows`` of strings. Cells
+are :func:`testbed.study.fmt.number` of the SI values: lengths in mm or cm, rates in %, times
+in s, CPU time in ms (as the headers say).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from testbed.study.fmt import number as _f
+from testbed.study.fmt import robust_stability
+from testbed.study.paper import (
+    PAPER_TABLE_II,
+    PAPER_TABLE_III,
+    PAPER_TABLE_IV,
+    PAPER_TABLE_V,
+    VALUE_TOLERANCE,
+)
+from testbed.study.reproduction import QUICK_DURATION_S, Reproduction
+
+Table = dict[str, Any]
+
+
+def _table(tid: str, title: str, headers: Sequence[str], rows: Sequence[Sequence[Any]],
+           note: str = "") -> Table:
+    """One table, every cell as text."""
+    return {"id": tid, "title": title, "note": note, "headers": list(headers),
+            "rows": [[str(c) for c in r] for r in rows]}
+
+
+def _ledger(rep: Reproduction) -> Table:
+    """The claims ledger of the comparison."""
+    return _table("ledger", "Claims ledger", ("claim", "source", "paper", "ours", "verdict",
+                                              "reason"),
+                  [[e["claim"], e["source"], e["paper"], e["ours"], e["verdict"], e["reason"]]
+                   for e in rep.comparison["ledger"]],
+                  f"Value claims hold within {VALUE_TOLERANCE:.0%} of the paper's number; "
+                  "orderings when the ordering holds; bounds when satisfied.")
+
+
+def _table_ii(rep: Reproduction) -> Table:
+    """Table II: collision, min h [cm], violation of one seeded run per controller."""
+    r, s = rep.comparison, rep.comparison["single"]
+    rows = []
+    for n in rep.controllers:
+        p = PAPER_TABLE_II.get(n)
+        rows.append([n, _f(s[n]["collision"]), _f(s[n]["min_h_m"], 100),
+                     _f(s[n]["safety_violation"]), _f(p[0]) if p else "-",
+                     _f(p[1], 100) if p else "-", _f(p[2]) if p else "-"])
+    return _table("table2", "Table II: safety, one seeded run",
+                  ("controller", "collision", "min h [cm]", "safety violation",
+                   "paper: collision", "paper: min h [cm]", "paper: violation"), rows,
+                  f"Seed {r['seed']}. Violation: min h < 0; collision: min clearance < 0.")
+
+
+def _table_iii(rep: Reproduction) -> Table:
+    """Table III: ||T_zw||_inf and mu peaks [-] of the synthesized designs."""
+    rows = []
+    for row in rep.robustness.get("designs", []):
+        p3 = PAPER_TABLE_III.get(row["design"])
+        rows.append([row["design"], _f(row["hinf_norm_Tzw"]), _f(p3[0]) if p3 else "-",
+                     _f(row["mu_upper_peak"]), _f(row["mu_lower_peak"]),
+                     _f(p3[1]) if p3 else "-", _f(row.get("rs_mu_peak")),
+                     _f(row.get("robust_stability")), p3[2] if p3 else "-",
+                     _f(row.get("common_mu_peak")), _f(row.get("common_rs_mu_peak"))])
+    p3 = PAPER_TABLE_III.get("mu_cbf")
+    if p3:
+        rows.append(["mu_cbf", "= mu (linear part)", _f(p3[0]), "-", "-", _f(p3[1]), "-", "-",
+                     p3[2], "-", "-"])
+    return _table("table3", "Table III: robustness of the synthesized designs",
+                  ("design", "||T_zw||_inf", "paper: ||T_zw||", "mu upper peak",
+                   "mu lower peak", "paper: mu", "RS mu", "robust stability",
+                   "paper: RS", "common mu", "common RS mu"), rows,
+                  "Each design on its own certified model; common: the classical-mu model "
+                  "for all. The values depend on weights the paper does not give.")
+
+
+def _table_iv(rep: Reproduction) -> Table:
+    """Table IV: RMSE and max error [mm], settling [s], degradation [%], robust stability."""
+    r = rep.comparison
+    s, free, d = r["single"], r["uncertainty_free"], r["definitions"]
+    rows = []
+    for n in rep.controllers:
+        p4 = PAPER_TABLE_IV.get(n)
+        pc = [_f(p4[0], 1e3), _f(p4[1], 1e3), _f(p4[2]), _f(p4[3]), p4[4]] if p4 else ["-"] * 5
+        rows.append([n, _f(s[n]["rmse_m"], 1e3), _f(s[n]["max_error_m"], 1e3),
+                     _f(s[n]["settling_time_s"]), _f(free[n]["rmse_m"], 1e3),
+                     _f(s[n]["degradation_pct"]), robust_stability(r["robustness"][n]), *pc])
+    return _table("table4", "Table IV: tracking under uncertainty, one seeded run",
+                  ("controller", "RMSE [mm]", "max error [mm]", "settling [s]",
+                   "RMSE uncertainty-free [mm]", "degradation [%]", "robust stability",
+                   "paper: RMSE [mm]", "paper: max [mm]", "paper: settling [s]",
+                   "paper: degradation [%]", "paper: RS"), rows,
+                  f"Uncertainty-free: {d['uncertainty_free']}. Degradation: "
+                  f"{d['degradation_pct']}.")
+
+
+def _table_v(rep: Reproduction) -> Table:
+    """Table V: Monte Carlo RMSE [mm], clearance and min h [cm], rates [%], CPU [ms]."""
+    r = rep.comparison
+    tv, cpu, d = r["table_v"], r["cpu_single_run"], r["definitions"]
+    rows = []
+    for n in rep.controllers:
+        m, c = tv[n], cpu[n]
+        rows.append([n, f"{_f(m['rmse_mean_m'], 1e3)} +- {_f(m['rmse_std_m'], 1e3)}",
+                     f"{_f(m['rmse_p2_5_m'], 1e3)} - {_f(m['rmse_p97_5_m'], 1e3)}",
+                     f"{_f(m['min_clearance_min_m'], 100)} / "
+                     f"{_f(m['min_clearance_mean_m'], 100)}", _f(m["min_h_min_m"], 100),
+                     _f(m["safety_violation_rate"], 100), _f(m["collision_rate"], 100),
+                     f"{m['failed']} / {m['diverged']}",
+                     f"{c['mean_ms']:.4f} / {c['p95_ms']:.4f}", _f(m["success_rate"], 100)])
+    return _table("table5", f"Table V: Monte Carlo, {r['runs']} runs per controller",
+                  ("controller", "RMSE mean +- std [mm]", "95 % interval [mm]",
+                   "min clearance min / mean [cm]", "min h min [cm]", "h < 0 [%]",
+                   "collision [%]", "failed / diverged", "CPU mean / p95 [ms]",
+                   "success [%]"), rows,
+                  f"Success: {d['success_rule']}; threshold "
+                  f"{_f(d['success_threshold_m'], 1e3)} mm. CPU: per-call controller wall "
+                  "time of single runs (machine dependent, not part of numbers.json).")
+
+
+def _paper_table_v() -> Table:
+    """The paper's Table V (RMSE in mm, clearance in cm, CPU in ms, success in %)."""
+    return _table("table5_paper", "Table V of the paper (other papers' methods and DSA-mu)",
+                  ("method", "RMSE [mm]", "min clearance [cm]", "CPU [ms]", "success [%]"),
+                  [[k, f"{v[0] * 1e3:.1f}", v[1], v[2], v[3]]
+                   for k, v in PAPER_TABLE_V.items()])
+
+
+def _success_sensitivity(rep: Reproduction) -> Table:
+    """Success rate [%] of each controller at the other threshold factors."""
+    names, tv = list(rep.controllers), rep.comparison["table_v"]
+    factors = list(tv[names[0]]["success_sensitivity"]) if names else []
+    return _table("success_sensitivity", "Success rate [%] at other thresholds",
+                  ["controller"] + [f"x{k}" for k in factors],
+                  [[n] + [_f(tv[n]["success_sensitivity"][k], 100) for k in factors]
+                   for n in names],
+                  "Threshold: factor x safety-induced RMSE + settle band.")
+
+
+def _scenarios(rep: Reproduction) -> Table:
+    """One seeded run per scenario and controller: errors, min h, clearance [mm], flags."""
+    rows = [[sc, n, _f(m["rmse_m"], 1e3), _f(m["max_error_m"], 1e3), _f(m["min_h_m"], 1e3),
+             _f(m["min_clearance_m"], 1e3), _f(m["collision"]), _f(m["diverged"]),
+             _f(m["settling_time_s"]), _f(m["saturation_fraction"], 100)]
+            for sc, per in rep.scenarios.items() for n, m in per.items()]
+    return _table("scenarios", "Every scenario, one seeded run per controller",
+                  ("scenario", "controller", "RMSE [mm]", "max error [mm]", "min h [mm]",
+                   "min clearance [mm]", "collision", "diverged", "settling [s]",
+                   "torque saturated [%]"), rows,
+                  f"Seed {rep.config.seed}; scenario definitions in docs/formulation.md, "
+                  "section 4." + (f" Quick mode: every scenario cut to {QUICK_DURATION_S:g} s."
+                                  if rep.config.quick else ""))
+
+
+def all_tables(rep: Reproduction) -> list[Table]:
+    """The claims ledger, Tables II-V (paper beside measured) and the scenario table.
+
+    Parameters
+    ----------
+    rep : Reproduction
+        Its ``comparison`` (ledger included), ``robustness`` and ``scenarios``.
+
+    Returns
+    -------
+    list of dict
+        Tables ``ledger``, ``table2``, ``table3``, ``table4``, ``table5``, ``table5_paper``,
+        ``success_sensitivity``, ``scenarios``, in that order.
+    """
+    return [_ledger(rep), _table_ii(rep), _table_iii(rep), _table_iv(rep), _table_v(rep),
+            _paper_table_v(), _success_sensitivity(rep), _scenarios(rep)]
