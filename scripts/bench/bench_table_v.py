@@ -1,0 +1,81 @@
+"""Benchmark: the Table V campaign (every paper controller x N runs on ``paper``) in lockstep.
+
+For each controller the N runs go through ``testbed.runner.batch_metrics`` (one MuJoCo batch,
+the controller's vectorized form or N looped copies), and the bare ``Batch.step()`` of the same
+N plants for the same number of control steps is timed in the same process, interleaved, so
+the ratio wall / bare says what the controllers and the loop cost on top of the physics.
+
+Usage: ``python scripts/bench/bench_table_v.py [--runs 200] [--duration 7] [--repeats 1]
+[--json]``; results in ``docs/benchmarks.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import time
+
+import numpy as np
+
+from controllers.registry import make_controller
+from testbed.arm.model import actuator_ids, substeps
+from testbed.runner.batched import batch_metrics
+from testbed.runner.plant import batch_plant
+from testbed.scenarios import SCENARIOS, Scenario
+from testbed.study.compare import PAPER_CONTROLLERS
+from testbed.study.ideal import campaign_seeds
+
+
+def bare_batch(scenario: Scenario, seeds: list[int], level: str) -> float:
+    """Wall time [s] of ``Batch.step()`` for the runs' plants over the scenario's steps."""
+    realizations = [scenario.realize(s) for s in seeds]
+    base, batch = batch_plant(scenario, realizations, level)  # type: ignore[arg-type]
+    acts = actuator_ids(base, level)  # type: ignore[arg-type]
+    batch.bind("ctrl")[:, acts[0] : acts[0] + 3] = 0.1
+    n_steps = int(round(scenario.duration_s / 1e-3)) * substeps(base)
+    start = time.perf_counter()
+    batch.step(nstep=n_steps)
+    return time.perf_counter() - start
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=200)
+    parser.add_argument("--duration", type=float, default=7.0)
+    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    scenario = dataclasses.replace(SCENARIOS.get("paper"), duration_s=args.duration,
+                                   settle_window_s=(0.0, args.duration))
+    seeds = campaign_seeds(scenario, args.runs)
+    rows = []
+    for name in PAPER_CONTROLLERS:
+        controller = make_controller(name)
+        walls, bares = [], []
+        for _ in range(args.repeats):
+            start = time.perf_counter()
+            metrics = batch_metrics(scenario, controller, seeds)
+            walls.append(time.perf_counter() - start)
+            bares.append(bare_batch(scenario, seeds, controller.command_level))
+        failed = sum(1 for m in metrics if m.get("failure") is not None)
+        rows.append({"controller": name, "wall_s": statistics.median(walls),
+                     "bare_s": statistics.median(bares), "failed": failed})
+    total, bare = sum(r["wall_s"] for r in rows), sum(r["bare_s"] for r in rows)
+    out = {"runs": args.runs, "duration_s": args.duration, "rows": rows, "total_s": total,
+           "bare_s": bare, "ratio": total / bare}
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"Table V campaign: {args.runs} runs x {args.duration} s per controller on paper")
+    for r in rows:
+        print(f"{r['controller']:16s} {r['wall_s']:8.1f} s  bare {r['bare_s']:6.1f} s  "
+              f"x{r['wall_s'] / r['bare_s']:6.2f}  failed {r['failed']}")
+    print(f"{'all':16s} {total:8.1f} s  bare {bare:6.1f} s  x{total / bare:6.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    np.seterr(all="ignore")
+    raise SystemExit(main())
