@@ -17,6 +17,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from controllers.base import Controller, ControllerContext, Observation
 from testbed.arm.projection import project_reference
 from testbed.arm.reference import JointTrajectory
@@ -59,8 +61,8 @@ class ReferenceGovernor(Controller):
     def reset(self, context: ControllerContext) -> None:
         """Project this run's reference at the believed obstacle; reset the inner tracker."""
         bar = context.barrier
-        self._traj = project_reference(context.reference, bar.centre, bar.ring_radius,
-                                       self.margin, context.dt)
+        self._traj = project_reference(context.reference, np.asarray(bar.centre, dtype=float),
+                                       bar.ring_radius, self.margin, context.dt)
         self.inner.reset(dataclasses.replace(context, reference=self._traj))
 
     def step(self, obs: Observation) -> Array:

@@ -93,6 +93,6 @@ def with_margin(controller: Controller, margin: float) -> Controller:
         out.activation_m = float(margin)
     elif isinstance(out, ReferenceGovernor):
         out.margin = float(margin)
-    else:
-        out.distance_margin = float(margin)  # type: ignore[union-attr]
+    elif isinstance(out, CBFFilter | MPC):
+        out.distance_margin = float(margin)
     return out

@@ -13,7 +13,14 @@ from controllers.registry import SYNTHESIZED_DIR, make_controller
 from controllers.robust.freqresp import freqresp_batch
 from controllers.robust.lft import lft_lower
 from controllers.robust.mu import mussv
-from testbed.design.designs import DESIGNS, load_analysis, prepare, save_design, synthesize
+from testbed.design.designs import (
+    DESIGNS,
+    SAFETY_SIGNAL_DESIGNS,
+    load_analysis,
+    prepare,
+    save_design,
+    synthesize,
+)
 from testbed.runner import simulate
 
 CORNERS = [(0.8, 0.8, 0.8), (1.2, 1.2, 1.2), (0.8, 1.2, 0.8), (1.2, 0.8, 1.2)]
@@ -35,7 +42,7 @@ def test_stored_controller_is_well_formed(name: str) -> None:
 
 
 def _activation_modes(name: str) -> list[float]:
-    return [0.0, 0.5, 1.0] if name == "dsa_mu" else [0.0]
+    return [0.0, 0.5, 1.0] if name in SAFETY_SIGNAL_DESIGNS else [0.0]
 
 
 @pytest.mark.parametrize("name", DESIGNS)
@@ -51,7 +58,7 @@ def test_stored_controller_stabilizes_identified_plant(name: str, context) -> No
     bar = context.barrier
     for theta in _activation_modes(name):
         meas = -np.eye(3)
-        if name == "dsa_mu":
+        if name in SAFETY_SIGNAL_DESIGNS:
             meas = np.vstack([-np.eye(3), -theta * np.outer(bar.direction, bar.gradient)])
         loop = ct.feedback(g, kd * ct.ss([], [], [], -meas, spec.dt), sign=-1)
         assert np.max(np.abs(loop.poles())) < 1.0, (name, theta)
@@ -76,9 +83,9 @@ def _claims_certificate(name: str) -> bool:
 CERTIFIED = [name for name in DESIGNS if _claims_certificate(name)]
 
 
-def test_the_certified_designs_are_mu_and_dsa_mu() -> None:
+def test_the_certified_designs_are_mu_dsa_mu_and_dsa_mu_task() -> None:
     """hinf has only the performance block; dsa_mu_literal's recorded peak is over 1."""
-    assert CERTIFIED == ["mu", "dsa_mu"]
+    assert CERTIFIED == ["mu", "dsa_mu", "dsa_mu_task"]
 
 
 @pytest.mark.parametrize("name", CERTIFIED)

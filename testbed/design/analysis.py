@@ -5,10 +5,10 @@ For each design, on the model it was certified on (``NAME.plant.npz``):
 - mu upper/lower peaks over the design's own Delta (fresh ``mussv`` on N = F_l(P, K));
 - robust stability: the mu upper bound over the uncertainty blocks alone stays < 1.
 Every design is also analysed on one common model, the classical-mu plant (Delta_p and the
-tracking performance), so the numbers can be compared across designs; ``dsa_mu`` enters it with
-its safety input at zero (the inactive mode). The cascaded mu + CBF design has no row of its
-own: its linear part *is* ``mu`` and the CBF-QP filter is a nonlinear, state-dependent
-projection that mu analysis does not cover.
+tracking performance), so the numbers can be compared across designs; ``dsa_mu`` and
+``dsa_mu_task`` enter it with their safety input at zero (the inactive mode). The cascaded
+mu + CBF design has no row of its own: its linear part *is* ``mu`` and the CBF-QP filter is a
+nonlinear, state-dependent projection that mu analysis does not cover.
 
 The safety-margin prediction of a barrier-aware design: in the active zone, with plant q' ~= u,
 u = -K_e q + K_s n_q (sigma - g^T q) balances when g^T q = alpha sigma,
@@ -81,7 +81,7 @@ def common_robustness(name: str, directory: Path = SYNTHESIZED_DIR) -> dict[str,
     common = load_analysis(directory, "mu")
     p: ct.StateSpace = common["P"]
     k = load_analysis(directory, name)["K"]
-    if name == "dsa_mu":
+    if k.ninputs > 3:
         k = k[:, :3]  # safety input at zero: the inactive mode
     n_sys = p.lft(k, nu=3, ny=3)
     resp = freqresp_batch(n_sys, GRID)

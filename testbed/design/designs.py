@@ -1,9 +1,10 @@
-"""The four synthesized designs: hinf, mu, dsa_mu, dsa_mu_literal (Algorithm 1 and ours).
+"""The synthesized designs: hinf, mu, dsa_mu, dsa_mu_literal (Algorithm 1 and ours), dsa_mu_task.
 
 Every design is continuous-time on the identified plant (exact ZOH inverse of the N4SID model),
 then discretized at 1 ms by Tustin and stored as an LTI controller: inputs
-``tracking_error`` (q_d - q) plus, for ``dsa_mu``, the ``safety_signal``; feedforward qdot_d.
-Weights and their rationale: docs/formulation.md, section 6.
+``tracking_error`` (q_d - q) plus, for ``dsa_mu`` and ``dsa_mu_task``, the ``safety_signal``;
+feedforward qdot_d. Weights and their rationale: docs/formulation.md, section 6 and
+"dsa_mu_task" (:mod:`testbed.design.task`, its checks :mod:`testbed.design.task_checks`).
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ from testbed.design.plants import (
     safety_augmented,
     safety_augmented_literal,
 )
+from testbed.design.task import TaskDesignConfig, task_map, task_safety_plant
+from testbed.design.task_checks import finish_task
 from testbed.design.uncertainty import (
     barrier_linearization,
     barrier_residual,
@@ -43,7 +46,9 @@ from testbed.design.uncertainty import (
 )
 from testbed.scenarios import SCENARIOS, Scenario
 
-DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu", "dsa_mu_literal")
+DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu", "dsa_mu_literal", "dsa_mu_task")
+#: The designs whose controller also reads the safety signal.
+SAFETY_SIGNAL_DESIGNS: tuple[str, ...] = ("dsa_mu", "dsa_mu_task")
 #: Grid of the uncertainty cover [rad/s]: below the 1 kHz Nyquist frequency (3142 rad/s).
 COVER_GRID = np.logspace(-1, 3, 60)
 #: Order of the multiplicative cover W_I.
@@ -67,6 +72,7 @@ class DesignConfig:
     max_iter: int = 4
     fit_order: int = 3
     localization_std_m: float = 0.005
+    task: TaskDesignConfig = field(default_factory=TaskDesignConfig)
 
 
 @dataclass(frozen=True)
@@ -118,6 +124,10 @@ def generalized_plant(name: str, ctx: DesignContext, cfg: DesignConfig) -> Gener
         return mixed_sensitivity(ctx.plant, cfg.tracking)
     if name == "mu":
         return robust_tracking(ctx.plant, w_i, cfg.tracking)
+    if name == "dsa_mu_task":
+        t = cfg.task
+        return task_safety_plant(ctx.plant, w_i, t.tracking, t.safety, ctx.barrier,
+                                 task_map(ctx.barrier.q, t.task_scale), t.cover_weight())
     residual = barrier_residual(ctx.scenario, cfg.activation_m, cfg.localization_std_m)
     safety = dataclasses.replace(cfg.safety, gradient_error=residual)
     if name == "dsa_mu":
@@ -135,36 +145,21 @@ def synthesize(name: str, ctx: DesignContext, cfg: DesignConfig | None = None,
     gp = generalized_plant(name, ctx, cfg)
     start = time.perf_counter()
     info: dict[str, Any] = {"design": name, "blk": gp.blk, "nmeas": gp.nmeas, "ncon": gp.ncon}
-    if name == "hinf":
-        # With the reference as the only exogenous input the filter Riccati solution is Y = 0,
-        # which SLICOT reports as rcond(Y) = 0; candidates are still verified by closed-loop
-        # poles and the ab13dd norm.
-        result = hinfsyn_verified(gp.P, gp.nmeas, gp.ncon, rcond_min=0.0)
-        k = result.K
-        info.update(method="hinfsyn_verified (sb10fd bisection)", gamma=result.gamma,
-                    mu_peak=result.gamma, history=[])
-        omega = np.logspace(-2, 4, 300)
-    else:
-        if verbose:
-            print(f"D-K iteration: {name}")
-        mres = musyn(gp.P, gp.nmeas, gp.ncon, gp.blk, max_iter=cfg.max_iter,
-                     fit_order=cfg.fit_order, verbose=verbose)
-        k = mres.K
-        info.update(method="musyn (D-K, sb10fd K step, ab13md D step, sb10yd fits)",
-                    gamma=mres.gamma, mu_peak=mres.mu_peak,
-                    mu_lower_peak=float(np.max(mres.bounds.lower)),
-                    best_iteration=mres.best_iteration,
-                    history=[dataclasses.asdict(it) for it in mres.history])
-        omega = np.asarray(mres.omega)
-    info["seconds"] = time.perf_counter() - start
-    kd = ct.sample_system(k, CONTROL_PERIOD_S, method="bilinear")
+    k, omega = _synthesis_step(name, gp, cfg, info, verbose)
     inputs: tuple[str, ...] = ("tracking_error",)
     params: dict[str, dict[str, float]] = {}
-    if name == "dsa_mu":
+    weights = {key: v for key, v in dataclasses.asdict(cfg).items() if key != "task"}
+    if name == "dsa_mu_task":
+        k, omega, checks = finish_task(k, gp, ctx.plant, ctx.scenario, ctx.barrier, cfg.task)
+        info.update(checks, dk_mu_peak=info["mu_peak"])
+        weights = dataclasses.asdict(cfg.task)
+    info["seconds"] = time.perf_counter() - start
+    if name in SAFETY_SIGNAL_DESIGNS:
         inputs = ("tracking_error", "safety_signal")
-        params = {"safety_signal": {"activation_m": cfg.activation_m}}
+        h_act = info["activation_m"] if name == "dsa_mu_task" else cfg.activation_m
+        params = {"safety_signal": {"activation_m": h_act}}
     info.update(
-        weights=_jsonable(dataclasses.asdict(cfg)),
+        weights=_jsonable(weights),
         cover={"num": ctx.cover_weight.num[0][0].tolist(),
                "den": ctx.cover_weight.den[0][0].tolist(), "order": ctx.cover.order,
                "side": ctx.cover.side},
@@ -174,14 +169,41 @@ def synthesize(name: str, ctx: DesignContext, cfg: DesignConfig | None = None,
         discretization=f"Tustin (bilinear), dt = {CONTROL_PERIOD_S} s",
         continuous_order=int(k.nstates),
     )
+    kd = ct.sample_system(k, CONTROL_PERIOD_S, method="bilinear")
     spec = LTISpec(
         A=kd.A, B=kd.B, C=kd.C, D=kd.D, dt=CONTROL_PERIOD_S, name=name,
         command_level="velocity", inputs=inputs, feedforward="reference_velocity",
-        input_params=params, metadata={"plant_hash": ctx.plant_hash, "synthesis": info},
+        input_params=params, metadata={"plant_hash": ctx.plant_hash, "synthesis": _jsonable(info)},
     )
     closed = lft_lower(gp.P, k)
     return Design(name=name, generalized=gp, K=k, spec=spec, closed_loop=closed, omega=omega,
                   synthesis=info)
+
+
+def _synthesis_step(name: str, gp: GeneralizedPlant, cfg: DesignConfig, info: dict[str, Any],
+                    verbose: bool) -> tuple[ct.StateSpace, np.ndarray]:
+    """H-inf (hinf) or D-K (the others): the continuous controller and its grid; fills info."""
+    if name == "hinf":
+        # With the reference as the only exogenous input the filter Riccati solution is Y = 0,
+        # which SLICOT reports as rcond(Y) = 0; candidates are still verified by closed-loop
+        # poles and the ab13dd norm.
+        result = hinfsyn_verified(gp.P, gp.nmeas, gp.ncon, rcond_min=0.0)
+        info.update(method="hinfsyn_verified (sb10fd bisection)", gamma=result.gamma,
+                    mu_peak=result.gamma, history=[])
+        return result.K, np.logspace(-2, 4, 300)
+    if verbose:
+        print(f"D-K iteration: {name}")
+    task = cfg.task if name == "dsa_mu_task" else None
+    mres = musyn(gp.P, gp.nmeas, gp.ncon, gp.blk,
+                 omega=task.dk_omega() if task else None,
+                 max_iter=task.max_iter if task else cfg.max_iter,
+                 fit_order=task.fit_order if task else cfg.fit_order, verbose=verbose)
+    info.update(method="musyn (D-K, sb10fd K step, ab13md D step, sb10yd fits)",
+                gamma=mres.gamma, mu_peak=mres.mu_peak,
+                mu_lower_peak=float(np.max(mres.bounds.lower)),
+                best_iteration=mres.best_iteration,
+                history=[dataclasses.asdict(it) for it in mres.history])
+    return mres.K, np.asarray(mres.omega)
 
 
 def _jsonable(value: Any) -> Any:

@@ -185,16 +185,17 @@ def mixed_sensitivity(g: ct.StateSpace, w: TrackingWeights, t_bandwidth: float =
                             outputs=vec("zp") + vec("zu") + vec("zt") + vec("e"))
 
 
-def _tracking_blocks(g: ct.StateSpace, w_unc: ct.TransferFunction,
-                     w: TrackingWeights) -> list[ct.InputOutputSystem]:
+def tracking_blocks(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TrackingWeights,
+                     task: Array | None = None) -> list[ct.InputOutputSystem]:
     """Plant with input multiplicative uncertainty and the tracking error with its weights.
 
-    up = u + wd + W_d d, zd = W_I u, e = W_r r - q.
+    up = u + wd + W_d d, zd = W_I u, e = W_r r - q; z_p = W_p e, or W_p T e with ``task`` T.
     """
-    return [
+    extra = [] if task is None else [gain_ss(task, vec("e"), vec("et"), "task")]
+    return extra + [
         _plant_block(g),
         diag_ss(w_unc, 3, "u", "zd", "WI"),
-        diag_ss(w.performance(), 3, "e", "zp", "Wp"),
+        diag_ss(w.performance(), 3, "e" if task is None else "et", "zp", "Wp"),
         diag_ss(ct.tf([w.effort], [1.0]), 3, "u", "zu", "Wu"),
         diag_ss(ct.tf([w.disturbance], [1.0]), 3, "d", "dd", "Wd"),
         diag_ss(ct.tf([w.reference], [1.0]), 3, "r", "rr", "Wr"),
@@ -206,7 +207,7 @@ def _tracking_blocks(g: ct.StateSpace, w_unc: ct.TransferFunction,
 def robust_tracking(g: ct.StateSpace, w_unc: ct.TransferFunction,
                     w: TrackingWeights) -> GeneralizedPlant:
     """Classical mu: input multiplicative Delta_p (3x3 full), z = [W_p e; W_u u], y = e."""
-    p = ct.interconnect(_tracking_blocks(g, w_unc, w), inplist=["wd", "r", "d", "u"],
+    p = ct.interconnect(tracking_blocks(g, w_unc, w), inplist=["wd", "r", "d", "u"],
                         outlist=["zd", "zp", "zu", "e"])
     return GeneralizedPlant(p, blk=[[3, 3], [6, 6]], nmeas=3, ncon=3,
                             inputs=vec("wd") + vec("r") + vec("d") + vec("u"),
@@ -225,7 +226,7 @@ def safety_augmented(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TrackingWe
     Delta = diag(Delta_p [3x3], delta_theta, delta_s, Delta_perf).
     """
     gv, nq = bar.gradient.reshape(1, 3), bar.direction.reshape(3, 1)
-    blocks = _tracking_blocks(g, w_unc, w) + [
+    blocks = tracking_blocks(g, w_unc, w) + [
         gain_ss(gv, vec("q"), ["gq"], "grad"),
         gain_ss(sw.gradient_error * gv, vec("q"), ["zs2"], "grad_err"),
         ct.ss(ct.tf([sw.demand, 0.0], [1.0, sw.demand_corner]), inputs=["sig"],
@@ -263,7 +264,7 @@ def safety_augmented_literal(g: ct.StateSpace, w_unc: ct.TransferFunction, w: Tr
     Delta = diag(Delta_p [3x3], delta_s on the safety state's input, Delta_perf).
     """
     gv = bar.gradient.reshape(1, 3)
-    blocks = _tracking_blocks(g, w_unc, w) + [
+    blocks = tracking_blocks(g, w_unc, w) + [
         gain_ss(gv, vec("u"), ["gu"], "Lgh"),
         gain_ss(cbf_rate * gv, vec("q"), ["ah"], "alpha_h"),
         gain_ss(sw.gradient_error * gv, vec("u"), ["zs1"], "Lgh_err"),

@@ -136,7 +136,9 @@ def run_frontier(scenario: Scenario, controllers: Sequence[str], runs: int, *, s
     grids = {**DEFAULT_GRIDS, **(grids or {})}
     seeds = campaign_seeds(scenario, runs, seed)
     ideal = ideal_study(scenario, seeds)
-    knobs, curves, defaults = {}, {}, {}
+    knobs: dict[str, str] = {}
+    curves: dict[str, list[Point]] = {}
+    defaults: dict[str, float | None] = {}
     for name in controllers:
         base = make_controller(name)
         knob = knob_name(base)

@@ -178,6 +178,7 @@ def write_report(rep: Reproduction, total_s: float) -> dict[str, Any]:
     -------
     dict
         The context (also ``report.json``).
+
     """
     out = rep.config.out
     context = build_context(rep, total_s)

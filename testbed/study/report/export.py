@@ -44,6 +44,7 @@ def export_reference(src: str | Path, dst: str | Path, note: str | None = None) 
     ------
     ReportError
         ``src`` holds no ``report.json``.
+
     """
     src, dst = Path(src), Path(dst)
     if not (src / CONTEXT).is_file():

@@ -188,6 +188,7 @@ def render_report(context: Mapping[str, Any], out: str | Path) -> None:
         ``report.json``).
     out : str or Path
         The report directory; figures, videos and files are linked only if present there.
+
     """
     out = Path(out)
     sections = (_intro(context, out), _tables(context), _figures(context, out),

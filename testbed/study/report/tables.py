@@ -169,6 +169,7 @@ def all_tables(rep: Reproduction) -> list[Table]:
     list of dict
         Tables ``ledger``, ``table2``, ``table3``, ``table4``, ``table5``, ``table5_paper``,
         ``success_sensitivity``, ``scenarios``, in that order.
+
     """
     return [_ledger(rep), _table_ii(rep), _table_iii(rep), _table_iv(rep), _table_v(rep),
             _paper_table_v(), _success_sensitivity(rep), _scenarios(rep)]
