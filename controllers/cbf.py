@@ -34,7 +34,7 @@ from qpsolvers import Problem, solve_problem
 
 from controllers.base import Controller, ControllerContext, Observation
 from controllers.batched import BatchPolicy, LoopedPolicy, batched_policy, copies
-from controllers.cbf_batched import BatchedCBF
+from controllers.cbf_batched import BatchedCBF, command_box
 from testbed.arm.kinematics import Barrier
 from testbed.arm.types import Array
 from testbed.errors import ControllerError, FilterSolveError
@@ -229,11 +229,7 @@ class CBFFilter(Controller):
 
     def box(self, qdot: Array) -> tuple[Array, Array]:
         """Bounds (lo, hi) on u [rad/s] at measured velocity ``qdot``."""
-        if not self.torque_aware:
-            return self._lo, self._hi
-        lo = np.maximum(self._lo, qdot - self._dev)
-        hi = np.minimum(self._hi, qdot + self._dev)
-        return np.minimum(lo, hi), np.maximum(lo, hi)  # never an empty box
+        return command_box(self._lo, self._hi, qdot, self._dev, self.torque_aware)
 
     def filter(self, u_nom: Array, q: Array, qdot: Array) -> Array:
         """Safe command for the nominal command ``u_nom`` at measured (q, qdot) [rad/s]."""

@@ -117,6 +117,19 @@ def _bracket_root(u_nom: Array, a: Array, b: Array, lo: Array, hi: Array, phi0: 
     return u, lam_star
 
 
+def command_box(lo: Array, hi: Array, qdot: Array, dev: Array,
+                torque_aware: bool) -> tuple[Array, Array]:
+    """The filter's bounds (lo, hi) on u [rad/s]; never empty, broadcasts over runs.
+
+    The servo range, intersected if ``torque_aware`` with the torque-deviation box
+    qdot +- tau_max / kv (``dev`` = tau_max / kv).
+    """
+    if not torque_aware:
+        return lo, hi
+    low, high = np.maximum(lo, qdot - dev), np.minimum(hi, qdot + dev)
+    return np.minimum(low, high), np.maximum(low, high)
+
+
 class BatchedCBF(BatchPolicy):
     """A batched nominal policy followed by the CBF filter for N runs (exact projection only).
 
@@ -182,11 +195,7 @@ class BatchedCBF(BatchPolicy):
 
     def box(self, qdot: Array) -> tuple[Array, Array]:
         """Bounds (lo, hi) (N, 3) on u [rad/s] at measured velocities ``qdot`` (N, 3)."""
-        if not self.torque_aware:
-            return self._lo, self._hi
-        lo = np.maximum(self._lo, qdot - self._dev)
-        hi = np.minimum(self._hi, qdot + self._dev)
-        return np.minimum(lo, hi), np.maximum(lo, hi)  # never an empty box
+        return command_box(self._lo, self._hi, qdot, self._dev, self.torque_aware)
 
     def filter(self, u_nom: Array, q: Array, qdot: Array) -> Array:
         """Safe commands (N, 3) for nominal commands ``u_nom`` at measured (q, qdot) [rad/s]."""

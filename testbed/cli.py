@@ -64,18 +64,6 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"seed must be a non-negative integer, got {text!r}"
-        ) from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {text!r}")
-    return value
-
-
 def _scenario_options(parser: argparse.ArgumentParser) -> None:
     """``--scenario``, ``--scenario-file`` and ``--set`` (see ``testbed/overrides.py``)."""
     parser.add_argument("--scenario", default=None,
@@ -97,7 +85,8 @@ def _parser() -> argparse.ArgumentParser:
         "--controller", required=True,
         help="registered name, path to NAME.npz, a comma-separated list, or 'all'",
     )
-    run.add_argument("--seed", type=_seed, default=0, help="realization seed (default 0)")
+    run.add_argument("--seed", type=campaign_cli.seed_int, default=0,
+                     help="realization seed (default 0)")
     run.add_argument("--margin", type=float, default=None, metavar="M",
                      help="the controller's safety knob [m]: h_act of a safety signal, d_m of a "
                      "CBF filter or MPC (controllers/knobs.py)")
@@ -116,7 +105,8 @@ def _parser() -> argparse.ArgumentParser:
                      "dsa_mu_literal)")
     cmp.add_argument("--runs", type=campaign_cli.positive_int, default=100,
                      help="Monte Carlo runs (default 100)")
-    cmp.add_argument("--seed", type=_seed, default=0, help="run and campaign seed (default 0)")
+    cmp.add_argument("--seed", type=campaign_cli.seed_int, default=0,
+                     help="run and campaign seed (default 0)")
     cmp.add_argument("--out", type=Path, default=Path("out/compare"), help="output directory")
     cmp.add_argument("--workers", type=campaign_cli.positive_int, default=None,
                      help="process-pool size")

@@ -35,3 +35,31 @@ def paper_corner(
 @pytest.fixture
 def short_nominal() -> Scenario:
     return shortened("nominal", 1.0)
+
+
+#: Wall-clock metrics: they differ between two runs of the same seed.
+CPU_KEYS = frozenset({"cpu_ms_mean", "cpu_ms_p95", "cpu_ms_max"})
+
+
+def campaign_rows(out) -> list[dict]:
+    """A campaign's stored rows without the wall-clock metrics (for equality checks)."""
+    from testbed.campaign import read_results
+
+    return [{k: v for k, v in r.items() if k not in CPU_KEYS}
+            for r in read_results(out).to_pylist()]
+
+
+def kkt_residual(u, u_nom, a, b: float, lo, hi) -> float:
+    """Independent optimality check of a projection onto {a . u >= b} within [lo, hi]:
+    u = clip(u_nom + lam a) with lam >= 0 complementary; returns the stationarity residual.
+    """
+    import numpy as np
+
+    assert np.all(u >= lo - 1e-12) and np.all(u <= hi + 1e-12)
+    assert a @ u >= b - 1e-9
+    free = (u > lo + 1e-9) & (u < hi - 1e-9) & (a != 0)
+    lam = float(np.mean((u - u_nom)[free] / a[free])) if free.any() else 0.0
+    assert lam >= -1e-9
+    if lam > 1e-9:
+        assert a @ u == pytest.approx(b, abs=1e-9)
+    return float(np.max(np.abs(u - np.clip(u_nom + lam * a, lo, hi))))

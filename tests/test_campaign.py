@@ -12,13 +12,12 @@ from pathlib import Path
 
 import pytest
 
-from conftest import shortened
+from conftest import CPU_KEYS, campaign_rows, shortened
 from testbed.campaign import CampaignSpec, DaskExecutor, read_results, run_campaign, run_chunk
 from testbed.cli import main as cli_main
 from testbed.errors import CampaignError, ResultsFileError
 from testbed.runner import simulate
 
-CPU_KEYS = {"cpu_ms_mean", "cpu_ms_p95", "cpu_ms_max"}
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -28,10 +27,6 @@ def _spec(runs: int = 12, controllers: tuple[str, ...] = ("pd", "ctc"), chunk: i
                         chunk_size=chunk)
 
 
-def _rows(out: Path) -> list[dict]:
-    """Rows of a campaign without the wall-time columns, in (controller, run) order."""
-    table = read_results(out).to_pylist()
-    return [{k: v for k, v in r.items() if k not in CPU_KEYS} for r in table]
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +45,7 @@ def test_seeds_chunks_and_rows(reference: Path) -> None:
     assert CampaignSpec(spec.scenario, spec.controllers, 12, 12).seeds() != seeds
     runs = [(c.controller, r) for c in spec.chunks() for r in c.runs]
     assert sorted(runs) == sorted((n, r) for n in spec.controllers for r in range(12))
-    rows = _rows(reference)
+    rows = campaign_rows(reference)
     assert [(r["controller"], r["run"]) for r in rows] == [
         (n, i) for n in spec.controllers for i in range(12)]
     assert [r["seed"] for r in rows[:12]] == seeds
@@ -108,9 +103,9 @@ def test_interrupt_then_resume_gives_every_row_once(sig, tmp_path: Path) -> None
     assert not list((out / "results").glob("*tmp*"))
     ref = tmp_path / "ref"
     assert cli_main([a if a != str(out) else str(ref) for a in args]) == 0
-    rows = _rows(out)
+    rows = campaign_rows(out)
     assert len(rows) == 40 and len({r["run"] for r in rows}) == 40
-    assert rows == _rows(ref)
+    assert rows == campaign_rows(ref)
 
 
 def test_truncated_results_file_is_an_error_with_a_recovery_path(reference: Path,
@@ -129,7 +124,7 @@ def test_truncated_results_file_is_an_error_with_a_recovery_path(reference: Path
     assert report.rows_written == 4  # exactly the damaged chunk's runs
     assert (out / "quarantine" / "c01-00001.parquet").read_bytes() == original[
         : len(original) // 2]  # kept, never deleted
-    assert _rows(out) == _rows(reference)
+    assert campaign_rows(out) == campaign_rows(reference)
 
 
 def test_damaged_manifest_and_foreign_files(reference: Path, tmp_path: Path) -> None:
@@ -140,7 +135,7 @@ def test_damaged_manifest_and_foreign_files(reference: Path, tmp_path: Path) -> 
         read_results(out)
     assert cli_main(["montecarlo", "--out", str(out), "--resume", "--no-progress"]) == 0
     assert json.loads((out / "campaign.json").read_text())["runs"] == 12
-    assert _rows(out) == _rows(reference)
+    assert campaign_rows(out) == campaign_rows(reference)
     # A chunk file copied under another chunk's name is caught, not double counted.
     parts = out / "results"
     (parts / "c00-00002.parquet").write_bytes((parts / "c00-00000.parquet").read_bytes())
@@ -176,7 +171,7 @@ def test_dask_local_cluster_gives_the_local_rows(dask_cluster, reference: Path,
                                                  tmp_path: Path) -> None:
     assert len(dask_cluster.worker_pids()) == 2
     run_campaign(tmp_path, _spec(), executor=dask_cluster, progress=False)
-    assert _rows(tmp_path) == _rows(reference)
+    assert campaign_rows(tmp_path) == campaign_rows(reference)
 
 
 def test_worker_loss_still_gives_every_row_once(dask_cluster, tmp_path: Path) -> None:
@@ -196,7 +191,7 @@ def test_worker_loss_still_gives_every_row_once(dask_cluster, tmp_path: Path) ->
     run_campaign(tmp_path / "lost", spec, executor=dask_cluster, progress=False,
                  on_chunk=kill_one)
     assert killed
-    rows = _rows(tmp_path / "lost")
+    rows = campaign_rows(tmp_path / "lost")
     assert sorted(r["run"] for r in rows) == list(range(24))
     run_campaign(tmp_path / "ref", spec, progress=False)
-    assert rows == _rows(tmp_path / "ref")
+    assert rows == campaign_rows(tmp_path / "ref")

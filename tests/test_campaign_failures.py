@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import shortened
+from conftest import campaign_rows, shortened
 from controllers.baselines import VelocityPD
 from controllers.registry import SYNTHESIZED_DIR
 from testbed.campaign import (
@@ -26,13 +26,9 @@ from testbed.campaign.worker import failure_row
 from testbed.cli import main as cli_main
 from testbed.errors import CampaignError
 
-CPU_KEYS = {"cpu_ms_mean", "cpu_ms_p95", "cpu_ms_max"}
 SPEC = CampaignSpec(shortened("paper", 0.3), ("pd",), 8, seed=4, chunk_size=4)
 
 
-def _rows(out: Path) -> list[dict]:
-    return [{k: v for k, v in r.items() if k not in CPU_KEYS}
-            for r in read_results(out).to_pylist()]
 
 
 @pytest.fixture(scope="module")
@@ -75,10 +71,10 @@ def test_failed_and_diverged_rows_are_counted_apart_and_rerun(reference: Path, t
     assert cli_main(["montecarlo", "--out", str(out), "--resume", "--retry-failed",
                      "--no-progress"]) == 0
     assert "2 runs done now (2 failed runs re-run)" in capsys.readouterr().out
-    rows = _rows(out)
+    rows = campaign_rows(out)
     assert [r["run"] for r in rows] == list(range(8))
     assert rows[3]["diverged"] and rows[3]["failure"] == "runaway joint speed"  # not re-run
-    expect = _rows(reference)
+    expect = campaign_rows(reference)
     assert [r for r in rows if r["run"] != 3] == [r for r in expect if r["run"] != 3]
     assert summarize(out)["controllers"]["pd"]["failed"] == 0
 

@@ -8,18 +8,14 @@ from pathlib import Path
 
 import pytest
 
-from conftest import shortened
+from conftest import campaign_rows, shortened
 from testbed.campaign import CampaignSpec, read_results, run_campaign, summarize
 from testbed.cli import main as cli_main
 from testbed.errors import ResultsFileError
 
-CPU_KEYS = {"cpu_ms_mean", "cpu_ms_p95", "cpu_ms_max"}
 SPEC = CampaignSpec(shortened("paper", 0.3), ("pd", "ctc"), 8, seed=7, chunk_size=4)
 
 
-def _rows(out: Path) -> list[dict]:
-    return [{k: v for k, v in r.items() if k not in CPU_KEYS}
-            for r in read_results(out).to_pylist()]
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +71,7 @@ def test_a_flipped_bit_is_one_line_for_summarize_and_quarantined_by_resume(
     report = run_campaign(out, resume=True, progress=False, warn=lambda m: None)
     assert report.rows_written == 4
     assert (out / "quarantine" / "c00-00001.parquet").read_bytes() == damaged
-    assert _rows(out) == _rows(reference)
+    assert campaign_rows(out) == campaign_rows(reference)
 
 
 def test_a_deleted_manifest_is_rebuilt_by_summarize_and_resume(reference: Path,
@@ -94,7 +90,7 @@ def test_a_deleted_manifest_is_rebuilt_by_summarize_and_resume(reference: Path,
     (out / "results" / "c01-00000.parquet").unlink()
     assert cli_main(["montecarlo", "--out", str(out), "--resume", "--no-progress"]) == 0
     assert "campaign.json was missing" in capsys.readouterr().err
-    assert _rows(out) == _rows(reference)
+    assert campaign_rows(out) == campaign_rows(reference)
     rebuilt = json.loads((out / "campaign.json").read_text())
     assert {k: v for k, v in rebuilt.items() if k != "checksums"} == {
         k: v for k, v in stored.items() if k != "checksums"}

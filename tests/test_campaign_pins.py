@@ -11,20 +11,16 @@ from pathlib import Path
 
 import pytest
 
-from conftest import shortened
+from conftest import campaign_rows, shortened
 from controllers.registry import BUILTIN, SYNTHESIZED_DIR
 from testbed.campaign import CampaignSpec, LocalExecutor, read_results, run_campaign
 from testbed.campaign.pins import controller_pin, package_version
 from testbed.cli import main as cli_main
 from testbed.errors import CampaignError
 
-CPU_KEYS = {"cpu_ms_mean", "cpu_ms_p95", "cpu_ms_max"}
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _rows(out: Path) -> list[dict]:
-    return [{k: v for k, v in r.items() if k not in CPU_KEYS}
-            for r in read_results(out).to_pylist()]
 
 
 @pytest.fixture
@@ -71,13 +67,13 @@ def test_stop_then_resume_from_another_directory_gives_every_row_once(
                              "--resume", "--no-progress"], cwd=elsewhere, capture_output=True,
                             text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert resume.returncode == 0, resume.stderr
-    rows = _rows(out)
+    rows = campaign_rows(out)
     assert [(r["controller"], r["run"]) for r in rows] == [
         (c, i) for c in spec.controllers for i in range(6)]
     assert all(r["failure"] is None for r in rows)
     monkeypatch.chdir(design.parent)
     run_campaign(tmp_path / "ref", spec, progress=False)
-    assert rows == _rows(tmp_path / "ref")
+    assert rows == campaign_rows(tmp_path / "ref")
 
 
 def test_resume_after_the_controller_file_changed_or_moved_is_refused(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import paper_corner
+from conftest import kkt_residual, paper_corner
 from controllers.base import ControllerContext, Observation
 from controllers.baselines import ComputedTorque, VelocityPD
 from controllers.cbf import (
@@ -33,17 +33,6 @@ def _context(barrier: Barrier) -> ControllerContext:
     )
 
 
-def _kkt_residual(u: np.ndarray, u_nom: np.ndarray, a: np.ndarray, b: float,
-                  lo: np.ndarray, hi: np.ndarray) -> float:
-    """Independent optimality check: u = clip(u_nom + lam a) with lam >= 0 complementary."""
-    assert np.all(u >= lo - 1e-12) and np.all(u <= hi + 1e-12)
-    assert a @ u >= b - 1e-9
-    free = (u > lo + 1e-9) & (u < hi - 1e-9) & (a != 0)
-    lam = float(np.mean((u - u_nom)[free] / a[free])) if free.any() else 0.0
-    assert lam >= -1e-9
-    if lam > 1e-9:
-        assert a @ u == pytest.approx(b, abs=1e-9)
-    return float(np.max(np.abs(u - np.clip(u_nom + lam * a, lo, hi))))
 
 
 def test_barrier_terms_match_the_barrier_and_finite_differences() -> None:
@@ -67,7 +56,7 @@ def test_projection_is_optimal_and_matches_proxqp_on_random_cases() -> None:
         if not exact.feasible:
             assert a @ exact.u < b and np.sum(np.abs(a)) < b
             continue
-        assert _kkt_residual(exact.u, u_nom, a, b, *BOX) < 1e-9
+        assert kkt_residual(exact.u, u_nom, a, b, *BOX) < 1e-9
         u_qp, _ = solve_filter_qp(u_nom, a, b, *BOX)
         np.testing.assert_allclose(u_qp, exact.u, atol=1e-6)
 
@@ -100,7 +89,7 @@ def test_active_constraint_returns_the_exact_projection() -> None:
     exact = project_halfspace_box(u_nom, a, b, -np.full(3, 3.0), np.full(3, 3.0))
     np.testing.assert_allclose(u, exact.u, atol=1e-7)
     assert a @ u == pytest.approx(b, abs=1e-7)  # on the boundary of the half-space
-    assert _kkt_residual(u, u_nom, a, b, -np.full(3, 3.0), np.full(3, 3.0)) < 1e-7
+    assert kkt_residual(u, u_nom, a, b, -np.full(3, 3.0), np.full(3, 3.0)) < 1e-7
     assert filt.stats.active == 1 and filt.stats.qp_solves == 1
     assert filt.stats.disagreements == 0 and filt.stats.max_disagreement < 1e-7
 

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import testbed.runner.batched as runner_batched
+from conftest import kkt_residual
 from controllers.base import ControllerContext
 from controllers.baselines import VelocityPD
 from controllers.batched import BatchedLTI, BatchedPD, LoopedPolicy, has_batched
@@ -39,16 +40,6 @@ STATE_ATOL = 1e-8
 QDOT_ATOL = 1e-6
 
 
-def _kkt_residual(u, u_nom, a, b, lo, hi) -> float:
-    """Stationarity residual: u = clip(u_nom + lam a) with lam >= 0 and complementarity."""
-    assert np.all(u >= lo - 1e-12) and np.all(u <= hi + 1e-12)
-    assert a @ u >= b - 1e-9
-    free = (u > lo + 1e-9) & (u < hi - 1e-9) & (a != 0)
-    lam = float(np.mean((u - u_nom)[free] / a[free])) if free.any() else 0.0
-    assert lam >= -1e-9
-    if lam > 1e-9:
-        assert a @ u == pytest.approx(b, abs=1e-9)
-    return float(np.max(np.abs(u - np.clip(u_nom + lam * a, lo, hi))))
 
 
 def _cases(n: int, seed: int):
@@ -75,7 +66,7 @@ def test_vectorized_projection_equals_the_single_projection_run_by_run() -> None
             assert lam[i] == np.inf and a[i] @ u[i] < b[i]
             continue
         assert lam[i] == pytest.approx(one.multiplier, rel=1e-10, abs=1e-14)
-        assert _kkt_residual(u[i], u_nom[i], a[i], b[i], lo[i], hi[i]) < 1e-9
+        assert kkt_residual(u[i], u_nom[i], a[i], b[i], lo[i], hi[i]) < 1e-9
         if one.multiplier == 0:
             kinds["inactive"] += 1
         elif np.any((u[i] == lo[i]) | (u[i] == hi[i])):

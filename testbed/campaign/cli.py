@@ -47,10 +47,15 @@ def _workers(text: str) -> int:
     return value
 
 
-def _seed(text: str) -> int:
-    if not text.isdigit():
+def seed_int(text: str) -> int:
+    """Argparse type of every ``--seed``: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
         raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {text!r}")
-    return int(text)
+    return value
 
 
 def add_commands(subparsers: Any) -> None:
@@ -65,7 +70,7 @@ def add_commands(subparsers: Any) -> None:
     mc.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override one scenario value (repeatable)")
     mc.add_argument("--duration", type=float, help="override the scenario's duration [s]")
-    mc.add_argument("--seed", type=_seed, help="campaign seed (default 0)")
+    mc.add_argument("--seed", type=seed_int, help="campaign seed (default 0)")
     mc.add_argument("--chunk-size", type=positive_int,
                     help="runs per chunk (default: about 100,000 control steps, at most 200)")
     mc.add_argument("--resume", action="store_true",

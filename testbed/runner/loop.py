@@ -96,6 +96,7 @@ class Lockstep:
         if frame_callback is not None and nsim != 1:
             raise ModelError(f"a frame callback follows one run, got {nsim}")
         self.frame_callback = frame_callback
+        self._frame_data: mujoco.MjData | None = None  # reused for the frames of a batch
         level = policy.command_level
         if nsim == 1:  # a plain MjData: the same numbers at half the per-step cost of a batch
             base = make_plant(scenario, self.realizations[0], level)
@@ -205,7 +206,7 @@ class Lockstep:
             if isinstance(plant, SinglePlant):
                 self.frame_callback(plant.model, plant.data, k)
             else:
-                data = plant.get_data(0, getattr(self, "_frame_data", None))
+                data = plant.get_data(0, self._frame_data)
                 self._frame_data, model = data, plant.get_model(0)
                 mujoco.mj_forward(model, data)
                 self.frame_callback(model, data, k)

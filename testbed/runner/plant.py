@@ -100,6 +100,12 @@ def make_plant(
     return model
 
 
+def _check_joints(model: mujoco.MjModel) -> None:
+    """The loop reads [q; qdot] as qpos[0:3], qvel[0:3]: the arm's joints must be all dofs."""
+    if [model.joint(j).qposadr[0] for j in JOINTS] != [0, 1, 2] or (model.nq, model.nv) != (3, 3):
+        raise ModelError("the arm's joints must be the model's only dofs")
+
+
 def batch_plant(scenario: Scenario, realizations: Sequence[Realization], level: CommandLevel,
                 nthread: int = 0) -> tuple[mujoco.MjModel, mujoco.batch.Batch]:
     """The plants of N realizations as one ``mujoco.batch.Batch``, and the base model.
@@ -146,8 +152,7 @@ def batch_plant(scenario: Scenario, realizations: Sequence[Realization], level: 
         plants = [make_plant(scenario, r, level) for r in realizations]
         fields = [(p.body_mass.copy(), p.body_inertia.copy()) for p in plants]
     base = checked[0]
-    if [base.joint(j).qposadr[0] for j in JOINTS] != [0, 1, 2] or (base.nq, base.nv) != (3, 3):
-        raise ModelError("the arm's joints must be the model's only dofs")
+    _check_joints(base)
     batch = mujoco.batch.Batch(base, len(fields), nthread=nthread)
     mass, inertia = batch.expand("body_mass"), batch.expand("body_inertia")
     for i, (m, j) in enumerate(fields):
@@ -173,9 +178,7 @@ class SinglePlant:
     nsim = 1
 
     def __init__(self, model: mujoco.MjModel) -> None:
-        if [model.joint(j).qposadr[0] for j in JOINTS] != [0, 1, 2] or (model.nq, model.nv) != (
-                3, 3):
-            raise ModelError("the arm's joints must be the model's only dofs")
+        _check_joints(model)
         self.model, self.data = model, mujoco.MjData(model)
 
     def bind(self, name: str) -> Array:

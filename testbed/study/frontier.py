@@ -160,8 +160,7 @@ def ideal_at(ideal: IdealStudy, rate: float) -> dict[str, float] | None:
     ok = np.flatnonzero(ideal.violation_rate <= rate + 1e-12)
     if not ok.size:
         return None
-    row = ideal.table()[int(ok[0])]
-    return row
+    return ideal.table()[int(ok[0])]
 
 
 def matched(frontier: Frontier, rate: float = 0.0) -> list[dict[str, Any]]:

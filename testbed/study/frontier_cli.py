@@ -7,23 +7,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from testbed.campaign.cli import positive_int
+from testbed.campaign.cli import positive_int, seed_int
 from testbed.errors import TestbedError
 from testbed.scenarios import resolve_scenario
 from testbed.study import fmt
 from testbed.study.frontier import FRONTIER_CONTROLLERS, available, run_frontier
 from testbed.study.frontier_files import FRONTIER_MD, write_frontier
-
-
-def non_negative_int(text: str) -> int:
-    """Argparse type: an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return value
 
 
 def add_command(subparsers: Any,
@@ -39,7 +28,7 @@ def add_command(subparsers: Any,
                     "mu_proj)")
     fr.add_argument("--runs", type=positive_int, default=100,
                     help="seeds per knob value (default 100)")
-    fr.add_argument("--seed", type=non_negative_int, default=0, help="campaign seed (default 0)")
+    fr.add_argument("--seed", type=seed_int, default=0, help="campaign seed (default 0)")
     fr.add_argument("--grid", action="append", default=[], metavar="KNOB=M1,M2,...",
                     help="knob values [m], e.g. --grid d_m=0,0.01,0.02 (knobs: h_act, d_m, m)")
     fr.add_argument("--out", type=Path, default=Path("out/frontier"), help="output directory")
