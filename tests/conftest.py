@@ -63,3 +63,25 @@ def kkt_residual(u, u_nom, a, b: float, lo, hi) -> float:
     if lam > 1e-9:
         assert a @ u == pytest.approx(b, abs=1e-9)
     return float(np.max(np.abs(u - np.clip(u_nom + lam * a, lo, hi))))
+
+
+def rebuilt_mu_peak(name: str) -> tuple[float, dict, object]:
+    """mu upper-bound peak of a stored design, recomputed: N = F_l(P, K), mussv on the grid.
+
+    Nothing is taken from the recorded peak; the rebuilt N is first checked against the stored
+    one. Returns the peak, the stored analysis model (``load_analysis``) and the grid [rad/s].
+    """
+    import numpy as np
+
+    from controllers.registry import SYNTHESIZED_DIR
+    from controllers.robust.freqresp import freqresp_batch
+    from controllers.robust.lft import lft_lower
+    from controllers.robust.mu import mussv
+    from testbed.design.designs import load_analysis
+
+    stored = load_analysis(SYNTHESIZED_DIR, name)
+    omega = np.asarray(stored["omega"], dtype=float)
+    resp = freqresp_batch(lft_lower(stored["P"], stored["K"]), omega)
+    stored_resp = freqresp_batch(stored["N"], omega)
+    assert np.max(np.abs(resp - stored_resp)) <= 1e-6 * np.max(np.abs(stored_resp))
+    return float(mussv(resp, stored["blk"], omega=omega, lower=False).peak), stored, omega

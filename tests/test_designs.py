@@ -6,12 +6,11 @@ import control as ct
 import numpy as np
 import pytest
 
-from conftest import paper_corner
+from conftest import paper_corner, rebuilt_mu_peak
 from controllers.lti import LTIController
 from controllers.lti_spec import load_lti
 from controllers.registry import SYNTHESIZED_DIR, make_controller
 from controllers.robust.freqresp import freqresp_batch
-from controllers.robust.lft import lft_lower
 from controllers.robust.mu import mussv
 from testbed.design.designs import (
     DESIGNS,
@@ -96,15 +95,9 @@ def test_robust_designs_certify_mu_below_one(name: str) -> None:
     analysis model P and controller K, and its mu upper bound over the stored block structure
     is computed afresh on the stored frequency grid (as ``scripts/inspect_controller.py``).
     """
-    stored = load_analysis(SYNTHESIZED_DIR, name)
     meta = load_lti(SYNTHESIZED_DIR / f"{name}.npz").metadata["synthesis"]
+    peak, stored, _ = rebuilt_mu_peak(name)
     assert stored["blk"] == meta["blk"]
-    omega = np.asarray(stored["omega"], dtype=float)
-    closed = lft_lower(stored["P"], stored["K"])
-    resp = freqresp_batch(closed, omega)
-    stored_resp = freqresp_batch(stored["N"], omega)
-    assert np.max(np.abs(resp - stored_resp)) <= 1e-6 * np.max(np.abs(stored_resp))
-    peak = mussv(resp, stored["blk"], omega=omega, lower=False).peak
     assert peak < 1.0, (name, peak)
     assert peak == pytest.approx(meta["mu_peak"], rel=0.02) and meta["gamma"] < 1.0
 

@@ -11,14 +11,12 @@ import control as ct
 import numpy as np
 import pytest
 
-from conftest import paper_corner
+from conftest import paper_corner, rebuilt_mu_peak
 from controllers.lti_spec import LTISpec, load_lti
 from controllers.registry import SYNTHESIZED_DIR, make_controller
 from controllers.robust.freqresp import freqresp_batch
-from controllers.robust.lft import lft_lower
-from controllers.robust.mu import mussv
 from testbed.design.analysis import safety_margin_prediction
-from testbed.design.designs import load_analysis, prepare
+from testbed.design.designs import prepare
 from testbed.design.task_checks import activation_margin, assess, obstacle_arc_s
 from testbed.design.uncertainty import barrier_linearization
 from testbed.runner import simulate
@@ -111,14 +109,8 @@ def test_certificate_from_the_stored_plant() -> None:
     The sidecar's ``certified`` must be exactly: mu < 1 on the stored grid and the measured
     loop error e_J(w) within |W_J(jw)| at every grid frequency.
     """
-    stored = load_analysis(SYNTHESIZED_DIR, NAME)
     meta = _meta()
-    omega = np.asarray(stored["omega"], dtype=float)
-    closed = lft_lower(stored["P"], stored["K"])
-    resp = freqresp_batch(closed, omega)
-    stored_resp = freqresp_batch(stored["N"], omega)
-    assert np.max(np.abs(resp - stored_resp)) <= 1e-6 * np.max(np.abs(stored_resp))
-    peak = mussv(resp, stored["blk"], omega=omega, lower=False).peak
+    peak, stored, omega = rebuilt_mu_peak(NAME)
     assert peak == pytest.approx(meta["mu_peak"], rel=0.02)
     ctx = prepare()
     assert ctx.plant_hash == _spec().metadata["plant_hash"]
