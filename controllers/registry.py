@@ -15,6 +15,7 @@ from controllers.baselines import ComputedTorque, StaticRepulsive, VelocityPD
 from controllers.cbf import CBFFilter
 from controllers.governor import ReferenceGovernor
 from controllers.lti import LTIController
+from controllers.lti_mat import load_mat
 from controllers.lti_spec import load_lti
 from controllers.mpc import MPC
 from controllers.mpc_model import PREDICTION_MODEL_FILE, load_prediction_model
@@ -87,14 +88,20 @@ def controller_names() -> list[str]:
 
 
 def make_controller(name_or_path: str) -> Controller:
-    """A fresh controller by registered name, or from an ``.npz`` controller file path."""
+    """A fresh controller by registered name, or from a controller file path.
+
+    ``NAME.npz`` (+ ``NAME.json``): our format; ``K.mat`` (+ ``K.toml``): a MATLAB state
+    space (:mod:`controllers.lti_mat`).
+    """
     if name_or_path in BUILTIN:
         return BUILTIN[name_or_path]()
     if name_or_path.endswith((".npz", ".json")):
         return LTIController(load_lti(name_or_path))
+    if name_or_path.endswith(".mat"):
+        return LTIController(load_mat(name_or_path))
     if (SYNTHESIZED_DIR / f"{name_or_path}.npz").is_file():
         return synthesized(name_or_path)
     raise ControllerError(
         f"unknown controller {name_or_path!r}; valid: {', '.join(controller_names())} "
-        f"(or a path to NAME.npz)"
+        f"(or a path to NAME.npz or K.mat)"
     )
