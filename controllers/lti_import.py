@@ -148,7 +148,7 @@ def spec_from_matrices(
         return LTISpec(A=arrays["A"], B=arrays["B"], C=arrays["C"], D=arrays["D"],
                        **fields)  # type: ignore[arg-type]
     except ControllerError as exc:
-        message = str(exc)
+        message = str(exc) + (f" (after sampling: {how})" if continuous else "")
         raise ControllerError(message if message.startswith(source) else
                               f"{source}: {message}") from None
 

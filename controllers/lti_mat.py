@@ -185,6 +185,8 @@ def load_mat(path: str | Path, *, sidecar: str | Path | None = None, **flags: An
 
     """
     path = Path(path)
+    if not path.is_file():
+        raise ControllerError(f"controller file {str(path)!r} does not exist")
     side = Path(sidecar) if sidecar is not None else sidecar_path(path)
     meta = read_sidecar(side) if side.is_file() else {}
     given = {k: v for k, v in flags.items() if v is not None}
