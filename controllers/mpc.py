@@ -79,10 +79,15 @@ class MPC(Controller):
         Linearization points of h: the shifted previous plan, or the current q.
     slack_penalty : float
         Exact-penalty weight of the fallback QP.
+    task_scale : (3,) or None
+        Weight the position error in task space (``controllers/mpc_task.py``): Q_k =
+        q_weight T_k^T T_k with T_k = diag(task_scale) J_task(q_d,k) over (x, y, tool angle)
+        [1/m, 1/m, 1/rad]; None: Q = q_weight I in joint space.
+    name : str
+        The controller's name in results.
 
     """
 
-    name = "mpc"
     command_level = "velocity"
 
     def __init__(
@@ -98,6 +103,8 @@ class MPC(Controller):
         distance_margin: float = DEFAULT_DISTANCE_MARGIN,
         linearize: Literal["path", "current"] = "path",
         slack_penalty: float = DEFAULT_SLACK_PENALTY,
+        task_scale: tuple[float, float, float] | None = None,
+        name: str = "mpc",
     ) -> None:
         if not (1 <= control_horizon <= horizon):
             raise ControllerError(f"need 1 <= Nc <= Np, got Nc={control_horizon}, Np={horizon}")
@@ -113,6 +120,10 @@ class MPC(Controller):
             )
         if linearize not in ("path", "current"):
             raise ControllerError(f"linearize must be 'path' or 'current', got {linearize!r}")
+        if task_scale is not None and not (len(task_scale) == 3 and min(task_scale) > 0):
+            raise ControllerError(f"task_scale must be 3 positive numbers, got {task_scale!r}")
+        self.name = name
+        self.task_scale = None if task_scale is None else tuple(float(v) for v in task_scale)
         self._model = model
         self.n_p, self.n_c = horizon, control_horizon
         self.weights = (float(q_weight), float(r_weight), float(s_weight))
@@ -128,7 +139,7 @@ class MPC(Controller):
         self._ctx, n_p, n = context, self.n_p, 3 * self.n_c
         self.design = d = design(abc, context, n_p, self.n_c, self.weights,
                                  self.torque_fraction, self.distance_margin,
-                                 self.linearize == "path")
+                                 self.linearize == "path", self.task_scale)
         # Rows: [0, n) deviation (u_0's bounds meet the box), [n, 2n - 3) box of u_1..u_{Nc-1},
         # [2n - 3, 2n - 3 + Np) obstacle, unit-norm. Soft QP: one more column (s), one more row.
         self._m_obs = m_obs = len(d.lower)
@@ -139,6 +150,7 @@ class MPC(Controller):
         q0 = np.repeat(context.reference.q[:1], n_p, axis=0)
         grad0 = context.barrier.value_and_gradient(q0)[1]
         self._cmat[m_obs:] = obstacle_rows(d, grad0)[0]
+        self._hess = d.hess
         self._build_qps()
         n_in = len(self._l)
         self._plan = np.zeros((1, n))
@@ -208,8 +220,11 @@ class MPC(Controller):
         self._l[m_obs:] = terms.lower_obs[i]
         self._l[:n], self._u[:n] = terms.lower_dev[i], terms.upper_dev[i]
         self._scale[:] = terms.scale[i]
-        self.qp.update(g=terms.g[i], C=self._cmat, l=self._l, u=self._u,
-                       update_preconditioner=False, mu_in=QP_MU_IN)
+        if terms.hess is not None:  # a task-space cost: the Hessian of step k
+            self._hess = terms.hess
+        self.qp.update(H=None if terms.hess is None else self._hess, g=terms.g[i],
+                       C=self._cmat, l=self._l, u=self._u, update_preconditioner=False,
+                       mu_in=QP_MU_IN)
         self._z[m_obs:-1] = self._z[m_obs + 1 :]  # shift the obstacle duals with the plan
         res = self.qp.results
         res.x[:] = terms.shifted[i]
@@ -244,8 +259,12 @@ class MPC(Controller):
         self._csoft[:n_in, :n] = self._cmat
         self._ls[:n_in], self._us[:n_in] = self._l, self._u
         qp = self._qp_soft
-        qp.update(g=np.append(g, self.slack_penalty), C=self._csoft, l=self._ls, u=self._us,
-                  update_preconditioner=False, mu_in=QP_MU_IN)
+        h_soft = None
+        if d.task_q is not None:  # the step's Hessian, as the hard QP had it
+            h_soft = np.zeros((n + 1, n + 1))
+            h_soft[:n, :n], h_soft[n, n] = self._hess, 1e-6
+        qp.update(H=h_soft, g=np.append(g, self.slack_penalty), C=self._csoft, l=self._ls,
+                  u=self._us, update_preconditioner=False, mu_in=QP_MU_IN)
         qp.solve(np.append(shifted, 0.0), None, self._zs)
         self.stats["iterations_total"] += int(qp.results.info.iter)
         if qp.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED:

@@ -1,7 +1,7 @@
-"""The MPC's parts: the stored outer-loop model u -> q, its predictions, the cost, the QP data.
+"""The MPC's parts: the predictions of the outer-loop model u -> q, the cost, the QP data.
 
-The model is identified on the nominal arm at synthesis (``python -m testbed synthesize``) and
-stored beside the synthesized controllers; the MPC reads it, it never re-identifies.
+The model is identified on the nominal arm at synthesis and stored beside the synthesized
+controllers (``controllers/mpc_store.py``); the MPC reads it, it never re-identifies.
 
 The per-step arithmetic (:func:`step_terms`, :func:`start_state`, :func:`advance_servo`) works
 on B runs at once (leading axis B): the single :class:`controllers.mpc.MPC` calls it with B = 1,
@@ -11,17 +11,15 @@ on B runs at once (leading axis B): the single :class:`controllers.mpc.MPC` call
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, NamedTuple
 
-import control
 import numpy as np
 from proxsuite import proxqp
 
 from controllers.base import ControllerContext
+from controllers.mpc_task import hessian_basis, task_step, task_weights
 from testbed.arm.kinematics import Barrier
 from testbed.arm.types import Array
-from testbed.errors import ControllerError
 
 QP_EPS_ABS = 1e-7
 #: Initial proximal step of the inequality multipliers: ProxQP's default (0.1) costs ~4
@@ -29,51 +27,8 @@ QP_EPS_ABS = 1e-7
 QP_MU_IN = 1e-4
 #: ProxQP outer / inner iteration caps: bound the time of a hopeless (infeasible) step.
 QP_MAX_ITER, QP_MAX_ITER_IN = 15, 50
-#: File name of the stored prediction model, beside the synthesized controllers.
-PREDICTION_MODEL_FILE = "outer_loop.model.npz"
-_MODEL_KEYS = ("A", "B", "C", "D", "dt")
 #: Upper bound of the obstacle rows (unit-norm rows: |row . U| <= 3 sqrt(3 Nc) < this).
 ROW_UPPER = 1e3
-
-
-def save_prediction_model(sys: control.StateSpace, path: str | Path) -> Path:
-    """Store the outer-loop model u -> q (``A, B, C, D, dt`` in an ``.npz``, no pickles)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    a, b, c, d = (np.asarray(getattr(sys, k), dtype=float) for k in "ABCD")
-    np.savez(path, A=a, B=b, C=c, D=d, dt=np.float64(sys.dt))
-    return path
-
-
-def load_prediction_model(path: str | Path) -> control.StateSpace:
-    """The stored outer-loop model, checked: x = [x_s (3); q (3)], u (3), 1 ms, finite.
-
-    Raises
-    ------
-    ControllerError
-        If the file is missing, damaged, of the wrong shape or not finite.
-
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise ControllerError(f"MPC prediction model {str(path)!r} does not exist; run "
-                              "`python -m testbed synthesize`")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            missing = [k for k in _MODEL_KEYS if k not in data.files]
-            if missing:
-                raise ControllerError(f"{path}: missing arrays {missing}; expected {_MODEL_KEYS}")
-            a, b, c, d = (np.asarray(data[k], dtype=float) for k in "ABCD")
-            dt = float(data["dt"])
-    except (OSError, ValueError, EOFError) as exc:
-        raise ControllerError(f"{path}: not a readable .npz model ({exc})") from None
-    shapes = (a.shape, b.shape, c.shape, d.shape)
-    if shapes != ((6, 6), (6, 3), (3, 6), (3, 3)):
-        raise ControllerError(f"{path}: expected A (6, 6), B (6, 3), C (3, 6), D (3, 3); got "
-                              f"{shapes}")
-    if not all(np.all(np.isfinite(m)) for m in (a, b, c, d)) or not dt > 0:
-        raise ControllerError(f"{path}: the model must be finite with dt > 0, got dt = {dt}")
-    return control.ss(a, b, c, d, dt)
 
 
 def prediction_matrices(a: Array, b: Array, c: Array, n_p: int, n_c: int) -> tuple[Array, Array]:
@@ -157,6 +112,9 @@ class Design:
         Reference q [rad] and qdot [rad/s], padded with Np + 1 copies of the last sample.
     margin, path : float, bool
         d_m [m]; linearize h along the shifted previous plan (else at the current q).
+    task_q, task_basis, hess_rest : arrays or None
+        A task-space cost (``controllers/mpc_task.py``): Q_k per reference sample (K, 3, 3),
+        the Hessian basis (3, 3, n, n) and its input part (n, n); None: Q = w I (``hess``).
 
     """
 
@@ -183,12 +141,19 @@ class Design:
     ref_v: Array
     margin: float
     path: bool
+    task_q: Array | None = None
+    task_basis: Array | None = None
+    hess_rest: Array | None = None
 
 
 def design(abc: tuple[Array, Array, Array], context: ControllerContext, n_p: int, n_c: int,
            weights: tuple[float, float, float], torque_fraction: float, margin: float,
-           path: bool) -> Design:
-    """The :class:`Design` of model ``abc`` = (A, B, C) on ``context`` (limits, reference)."""
+           path: bool, task_scale: tuple[float, float, float] | None = None) -> Design:
+    """The :class:`Design` of model ``abc`` = (A, B, C) on ``context`` (limits, reference).
+
+    With ``task_scale`` the position weight is the task-space Q_k of ``controllers/mpc_task.py``
+    (w = ``weights[0]``), else w I.
+    """
     a, b, c = abc
     n, dt = 3 * n_c, context.dt
     a_s, b_s = a[:3, :3].copy(), b[:3].copy()
@@ -205,14 +170,21 @@ def design(abc: tuple[Array, Array, Array], context: ControllerContext, n_p: int
     dev_n, box = np.tile(dev, n_c), np.tile(vlim, n_c - 1)
     traj, pad = context.reference, n_p + 1
     xs_ss = np.linalg.solve(np.eye(3) - a_s, b_s).astype(float)  # x_s per unit steady u
+    ref_q = np.vstack([traj.q, np.repeat(traj.q[-1:], pad, axis=0)])
+    task: dict[str, Array] = {}
+    if task_scale is not None:
+        rest = hess - cost_matrices(phi, gmat, n_p, n_c, (weights[0], 0.0, 0.0))[0]
+        task = dict(task_q=task_weights(ref_q, task_scale, weights[0]),
+                    task_basis=hessian_basis(gmat.reshape(n_p, 3, n)), hess_rest=rest)
+        hess = task_step(task["task_q"][0], task["task_basis"], rest, gmat.reshape(n_p, 3, n),
+                         np.zeros((1, n_p, 3)))[0]
     return Design(
         n_p=n_p, n_c=n_c, a_s=a_s, b_s=b_s, xs_ss=xs_ss, phi=phi, gmat=gmat,
         g3=gmat.reshape(n_p, 3, n), hess=hess, kx=kx, kr=kr, kv=kv, kp=kp,
         cmat=np.vstack([cdev, np.eye(n)[3:]]), lower=np.concatenate([-dev_n, -box]),
         upper=np.concatenate([dev_n, box]), tdev=tdev, dev=dev, vlim=vlim,
-        ref_q=np.vstack([traj.q, np.repeat(traj.q[-1:], pad, axis=0)]),
-        ref_v=np.vstack([traj.qdot, np.repeat(traj.qdot[-1:], pad, axis=0)]),
-        margin=float(margin), path=bool(path),
+        ref_q=ref_q, ref_v=np.vstack([traj.qdot, np.repeat(traj.qdot[-1:], pad, axis=0)]),
+        margin=float(margin), path=bool(path), **task,
     )
 
 
@@ -223,7 +195,8 @@ class StepTerms(NamedTuple):
     ``grad`` (B, Np, 3) [m/rad] the barrier linearization; ``rows`` (B, Np, n) the unit-norm
     obstacle rows, ``scale`` (B, Np) their norms, ``lower_obs`` (B, Np) their lower bounds;
     ``lower_dev``, ``upper_dev`` (B, n) the bounds of the deviation rows [rad/s]; ``g`` (B, n)
-    the cost gradient; ``x0`` (B, 6) the prediction's initial state.
+    the cost gradient; ``x0`` (B, 6) the prediction's initial state; ``hess`` (n, n) the
+    step's Hessian when it changes with k (a task-space cost), else None.
     """
 
     x0: Array
@@ -237,6 +210,7 @@ class StepTerms(NamedTuple):
     lower_dev: Array
     upper_dev: Array
     g: Array
+    hess: Array | None = None
 
 
 def obstacle_rows(d: Design, grad: Array) -> tuple[Array, Array]:
@@ -295,6 +269,12 @@ def step_terms(d: Design, barrier: Barrier, k: int, x_s: Array, q: Array, qdot: 
     np.minimum(up[:, :3], d.vlim, out=up[:, :3])
     r = d.ref_q[k + 1 : k + 1 + n_p].ravel()
     v = d.ref_v[k : k + n_p].ravel()
-    g = x0 @ d.kx.T - d.kr @ r - d.kv @ v - u_prev @ d.kp.T
-    return StepTerms(x0, shifted, lin_q, h_bar, grad, rows, scale, lower_obs, lo, up, g)
+    hess = None
+    if d.task_q is not None and d.task_basis is not None and d.hess_rest is not None:
+        hess, g = task_step(d.task_q[k], d.task_basis, d.hess_rest, d.g3,
+                            free - r.reshape(n_p, 3))
+        g = g - d.kv @ v - u_prev @ d.kp.T
+    else:
+        g = x0 @ d.kx.T - d.kr @ r - d.kv @ v - u_prev @ d.kp.T
+    return StepTerms(x0, shifted, lin_q, h_bar, grad, rows, scale, lower_obs, lo, up, g, hess)
 

@@ -18,7 +18,8 @@ from controllers.lti import LTIController
 from controllers.lti_mat import load_mat
 from controllers.lti_spec import load_lti
 from controllers.mpc import MPC
-from controllers.mpc_model import PREDICTION_MODEL_FILE, load_prediction_model
+from controllers.mpc_store import PREDICTION_MODEL_FILE, load_prediction_model
+from controllers.mpc_task import DEFAULT_TASK_SCALE, DEFAULT_TASK_WEIGHT
 from testbed.errors import ControllerError
 
 #: Where synthesized controllers (NAME.npz + NAME.json) and the MPC model are looked up.
@@ -62,8 +63,17 @@ def make_mu_proj() -> ReferenceGovernor:
 
 
 def make_mpc() -> MPC:
-    """``mpc``: linear MPC on the outer-loop model identified at synthesis."""
+    """``mpc``: linear MPC on the outer-loop model identified at synthesis (joint-space cost)."""
     return MPC(load_prediction_model(SYNTHESIZED_DIR / PREDICTION_MODEL_FILE))
+
+
+def make_mpc_task() -> MPC:
+    """``mpc_task``: ``mpc`` with the position error weighted in task space.
+
+    Q_k = w T_k^T T_k, T_k = diag(2, 2, 1) J_task(q_d,k) (``controllers/mpc_task.py``).
+    """
+    return MPC(load_prediction_model(SYNTHESIZED_DIR / PREDICTION_MODEL_FILE),
+               q_weight=DEFAULT_TASK_WEIGHT, task_scale=DEFAULT_TASK_SCALE, name="mpc_task")
 
 
 BUILTIN: dict[str, Callable[[], Controller]] = {
@@ -71,6 +81,7 @@ BUILTIN: dict[str, Callable[[], Controller]] = {
     "pd_repulsive": StaticRepulsive,
     "ctc": ComputedTorque,
     "mpc": make_mpc,
+    "mpc_task": make_mpc_task,
     "pd_cbf": make_pd_cbf,
     "mu_cbf": make_mu_cbf,
     "mu_cbf_aw": make_mu_cbf_aw,

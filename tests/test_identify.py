@@ -67,7 +67,7 @@ def test_plant_hash_is_stable(identified) -> None:
 
 def test_stored_mpc_model_is_the_identification_of_the_nominal_arm(identified) -> None:
     """MPC reads its model from the synthesis output; it must be today's identification."""
-    from controllers.mpc_model import PREDICTION_MODEL_FILE, load_prediction_model
+    from controllers.mpc_store import PREDICTION_MODEL_FILE, load_prediction_model
     from controllers.registry import SYNTHESIZED_DIR
 
     stored = load_prediction_model(SYNTHESIZED_DIR / PREDICTION_MODEL_FILE)

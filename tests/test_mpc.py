@@ -10,7 +10,8 @@ from proxsuite import proxqp
 from conftest import shortened
 from controllers.base import ControllerContext, Observation
 from controllers.mpc import MPC
-from controllers.mpc_model import PREDICTION_MODEL_FILE, load_prediction_model, prediction_matrices
+from controllers.mpc_model import prediction_matrices
+from controllers.mpc_store import PREDICTION_MODEL_FILE, load_prediction_model
 from controllers.registry import SYNTHESIZED_DIR
 from testbed.arm.kinematics import Barrier, forward_kinematics
 from testbed.arm.model import NominalArm

@@ -19,7 +19,7 @@ import control as ct
 import numpy as np
 
 from controllers.lti_spec import LTISpec
-from controllers.mpc_model import PREDICTION_MODEL_FILE, save_prediction_model
+from controllers.mpc_store import PREDICTION_MODEL_FILE, save_prediction_model
 from controllers.robust import hinfsyn_verified, musyn
 from controllers.robust.errors import SynthesisError
 from controllers.robust.lft import lft_lower
