@@ -131,8 +131,8 @@ def _cmd_list() -> int:
     from testbed.scenarios import SCENARIOS
 
     print("scenarios:")
-    for scenario in SCENARIOS:
-        print(f"  {scenario.name:12s} {scenario.description}")
+    for name in SCENARIOS.names(None):  # the study set, then the regimes (docs/regimes.md)
+        print(f"  {name:17s} {SCENARIOS.get(name).description}")
     print("controllers:")
     for name in controller_names():
         print(f"  {name}")

@@ -11,6 +11,7 @@ from controllers.base import ControllerContext
 from testbed.arm.kinematics import Barrier
 from testbed.arm.model import CONTROL_PERIOD_S, JOINTS, NominalArm
 from testbed.arm.reference import JointTrajectory
+from testbed.runner.plant import nominal_arm_model
 from testbed.scenarios import Realization, Scenario
 
 
@@ -30,7 +31,7 @@ def make_contexts(scenario: Scenario, realizations: Sequence[Realization],
         A plant of the scenario, for the servo command range [rad/s].
 
     """
-    nominal = NominalArm()  # shared: its methods copy what they return
+    nominal = NominalArm(nominal_arm_model(scenario))  # shared: its methods copy what they return
     velocity = np.array([model.actuator(j).ctrlrange[1] for j in JOINTS])
     return [
         ControllerContext(

@@ -19,6 +19,7 @@ import numpy as np
 
 from testbed.arm.model import (
     ARM_PLANE_Z,
+    ARM_XML,
     JOINTS,
     LINKS,
     MOTORS,
@@ -79,14 +80,17 @@ def make_plant(
     """The simulated plant for one realization: a private copy of the scene model.
 
     Link masses and the diagonal rotational inertias of links 1..3 are scaled by the
-    realization's factors; torque limits and saturation follow ``scenario.actuation``.
+    realization's factors; torque limits, saturation and the servo gains (``kv_scale``) follow
+    ``scenario.actuation``. At ``actuation.level = "torque"`` only the motor actuators exist:
+    a velocity-level controller is refused (ModelError).
     """
     model = copy.deepcopy(compile_scene(scenario))
     for i, link in enumerate(LINKS):
         body = model.body(link)
         body.mass[:] = body.mass * realization.mass_scale[i]
         body.inertia[:] = body.inertia * realization.inertia_scale[i]
-    set_command_level(model, level)
+    set_command_level(model, _checked_level(scenario, level))
+    set_servo_gains(model, scenario.actuation.kv_scale)
     limits = np.asarray(scenario.actuation.torque_limits)
     for names in (SERVOS, MOTORS):
         for i, name in enumerate(names):
@@ -98,6 +102,45 @@ def make_plant(
         act.ctrlrange[:] = (-limits[i], limits[i])
         act.ctrllimited[:] = int(scenario.actuation.saturate)
     return model
+
+
+def _checked_level(scenario: Scenario, level: CommandLevel) -> CommandLevel:
+    """``level``, unless the scenario is at the torque level and ``level`` is not."""
+    if scenario.actuation.level == "torque" and level != "torque":
+        raise ModelError(
+            f"scenario {scenario.name!r} is at the torque level (actuation.level = 'torque'): "
+            f"the motor actuators carry every command, got a {level!r}-level controller")
+    return level
+
+
+def set_servo_gains(model: mujoco.MjModel, kv_scale: float) -> None:
+    """Scale the velocity servos' gains: tau = kv_scale kv (u - qdot) (gainprm[0], biasprm[2]).
+
+    ``model`` must hold the XML's gains (a fresh copy): the scale multiplies what is there.
+    """
+    if kv_scale == 1.0:
+        return
+    for name in SERVOS:
+        act = model.actuator(name)
+        act.gainprm[0] = act.gainprm[0] * kv_scale
+        act.biasprm[2] = act.biasprm[2] * kv_scale
+
+
+@functools.lru_cache(maxsize=8)
+def _nominal_arm(kv_scale: float) -> mujoco.MjModel:
+    model = mujoco.MjModel.from_xml_path(str(ARM_XML))
+    set_servo_gains(model, kv_scale)
+    return model
+
+
+def nominal_arm_model(scenario: Scenario) -> mujoco.MjModel:
+    """The unperturbed arm as the controllers know it: nominal links, the regime's servo gains.
+
+    The servo stiffness is the designer's choice, not an uncertainty, so the nominal model a
+    controller gets (:class:`testbed.arm.model.NominalArm`) carries the scenario's ``kv_scale``.
+    Cached: callers copy it (``NominalArm`` does).
+    """
+    return _nominal_arm(float(scenario.actuation.kv_scale))
 
 
 def _check_joints(model: mujoco.MjModel) -> None:

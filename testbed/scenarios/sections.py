@@ -13,7 +13,7 @@ import numpy as np
 
 from testbed.arm.kinematics import OBSTACLE_RADIUS, SAFETY_DISTANCE
 from testbed.arm.reference import CirclePath
-from testbed.arm.types import Array
+from testbed.arm.types import Array, CommandLevel
 from testbed.errors import ScenarioError
 
 Triple = tuple[float, float, float]
@@ -107,16 +107,42 @@ class Disturbance:
 
 @dataclass(frozen=True)
 class Actuation:
-    """Actuator torque limits [N m] and whether they are enforced."""
+    """Actuator torque limits, the command level of the regime's designs, the servo stiffness.
+
+    Parameters
+    ----------
+    torque_limits : tuple of 3 float
+        Actuator torque limits [N m], joint 1..3.
+    saturate : bool
+        Whether the limits are enforced.
+    level : {"velocity", "torque"}
+        The level at which the regime's designs command the arm: ``velocity`` (the servos carry
+        the command; CTC still drives the motors, reading note 9) or ``torque`` (the motor
+        actuators carry every command; the servos are off).
+    kv_scale : float
+        Factor (> 0) on the velocity servos' gains kv = (1000, 500, 150) N m s/rad of
+        ``assets/arm3/arm3.xml``; 0.03 is the soft-servo regime.
+
+    """
 
     torque_limits: Triple = DEFAULT_TORQUE_LIMITS
     saturate: bool = True
+    level: CommandLevel = "velocity"
+    kv_scale: float = 1.0
 
     def __post_init__(self) -> None:
         limits = _triple(self.torque_limits, "actuation.torque_limits")
         if min(limits) <= 0:
             raise ScenarioError(f"actuation.torque_limits must be positive, got {limits}")
         object.__setattr__(self, "torque_limits", limits)
+        if self.level not in ("velocity", "torque"):
+            raise ScenarioError(
+                f"actuation.level must be 'velocity' or 'torque', got {self.level!r}")
+        scale = self.kv_scale
+        if (isinstance(scale, bool) or not isinstance(scale, int | float)
+                or not np.isfinite(scale) or scale <= 0):
+            raise ScenarioError(f"actuation.kv_scale must be a finite number > 0, got {scale!r}")
+        object.__setattr__(self, "kv_scale", float(scale))
 
 
 @dataclass(frozen=True)
