@@ -12,6 +12,7 @@ from controllers.registry import make_controller
 from testbed.runner import simulate
 from testbed.study.frontier import Point, matched, run_frontier, summarize_point
 from testbed.study.frontier_files import write_frontier
+from testbed.study.frontier_store import PointStore
 from testbed.study.ideal import campaign_seeds
 
 GRIDS = {"h_act": (0.02, 0.04), "d_m": (0.0, 0.02)}
@@ -75,3 +76,38 @@ def test_matched_takes_the_smallest_safe_knob_and_the_ideal_at_that_rate(frontie
             assert ideal["violation_rate"] == 0
             assert rows[name]["ratio_to_ideal"] == pytest.approx(chosen.rmse_m / ideal["rmse_m"])
     assert isinstance(frontier.curves["pd_cbf"][0], Point)
+
+
+def test_frontier_json_is_an_object_that_loads_back(frontier, tmp_path) -> None:
+    write_frontier(frontier, tmp_path)
+    data = json.loads((tmp_path / "frontier.json").read_text())
+    assert isinstance(data, dict) and data["runs"] == 3
+    assert data["curves"]["pd_cbf"][0]["margin_m"] == 0.0
+
+
+def test_a_stored_sweep_resumes_and_never_mixes_changed_inputs(scenario, tmp_path) -> None:
+    grids = {"pd_repulsive": (0.03,), "h_act": (0.02,)}
+    short = shortened("paper", 0.4)
+
+    def store(seeds):
+        return PointStore(tmp_path, short, seeds)
+
+    first = run_frontier(short, ["pd_repulsive"], 2, seed=1, grids=grids, store=store)
+    assert first.curves["pd_repulsive"][0].margin_m == 0.03  # the controller's own grid wins
+    assert [p["reused"] for p in first.provenance.values()] == [False]
+    again = run_frontier(short, ["pd_repulsive"], 2, seed=1, grids=grids, store=store)
+    assert [p["reused"] for p in again.provenance.values()] == [True]
+    assert again.curves == first.curves
+    # Other seeds, or another scenario: the stored point is not used.
+    other = run_frontier(short, ["pd_repulsive"], 2, seed=2, grids=grids, store=store)
+    assert [p["reused"] for p in other.provenance.values()] == [False]
+    longer = shortened("paper", 0.5)
+    moved = run_frontier(longer, ["pd_repulsive"], 2, seed=2, grids=grids,
+                         store=lambda s: PointStore(tmp_path, longer, s))
+    assert [p["reused"] for p in moved.provenance.values()] == [False]
+    # A damaged point file is recomputed, not a crash.
+    for path in (tmp_path / "points").rglob("*.json"):
+        path.write_text("{not json")
+    fixed = run_frontier(longer, ["pd_repulsive"], 2, seed=2, grids=grids,
+                         store=lambda s: PointStore(tmp_path, longer, s))
+    assert fixed.curves == moved.curves

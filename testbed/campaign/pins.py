@@ -88,6 +88,24 @@ def package_version() -> str:
         return "unknown"
 
 
+def code_pin() -> dict[str, str]:
+    """The code that runs: the package version and a sha256 of its Python sources.
+
+    The hash covers every ``.py`` file of the ``testbed`` and ``controllers`` packages as
+    loaded, each with its path relative to the package, in sorted order.
+    """
+    import controllers
+
+    digest = hashlib.sha256()
+    roots = {"testbed": Path(__file__).resolve().parents[1],
+             "controllers": Path(controllers.__file__).resolve().parent}
+    for package, root in roots.items():
+        for path in sorted(root.rglob("*.py")):
+            digest.update(f"{package}/{path.relative_to(root).as_posix()}\n".encode())
+            digest.update(path.read_bytes())
+    return {"version": package_version(), "source_sha256": digest.hexdigest()}
+
+
 def is_file_controller(name: str) -> bool:
     """Whether ``name`` names a controller file rather than a registered controller."""
     from controllers.registry import BUILTIN

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -66,7 +66,11 @@ class Point:
 
 @dataclass
 class Frontier:
-    """The sweep: per controller its knob and points, the seeds, the ideal."""
+    """The sweep: per controller its knob and points, the seeds, the ideal.
+
+    ``provenance`` maps "name@margin" to the code pin of the point and whether it was reused
+    from a stored sweep (:mod:`testbed.study.frontier_store`); empty without a store.
+    """
 
     scenario: Scenario
     seeds: list[int]
@@ -74,6 +78,17 @@ class Frontier:
     curves: dict[str, list[Point]]
     ideal: IdealStudy
     defaults: dict[str, float | None] = field(default_factory=dict)
+    provenance: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+class PointCache(Protocol):
+    """Where finished points are kept (:class:`testbed.study.frontier_store.PointStore`)."""
+
+    provenance: dict[str, dict[str, Any]]
+
+    def load(self, name: str, knob: str, margin: float) -> Point | None: ...  # noqa: D102
+
+    def save(self, name: str, knob: str, margin: float, point: Point) -> Any: ...  # noqa: D102
 
 
 def _mean(values: Sequence[float | None]) -> float | None:
@@ -112,7 +127,8 @@ def available(names: Sequence[str]) -> list[str]:
 
 def run_frontier(scenario: Scenario, controllers: Sequence[str], runs: int, *, seed: int = 0,
                  grids: Mapping[str, Sequence[float]] | None = None, nthread: int = 0,
-                 on_point: Callable[[str, Point], None] | None = None) -> Frontier:
+                 on_point: Callable[[str, Point], None] | None = None,
+                 store: Callable[[Sequence[int]], PointCache] | None = None) -> Frontier:
     """Sweep each controller's knob over its grid on the same ``runs`` seeds.
 
     Parameters
@@ -126,16 +142,21 @@ def run_frontier(scenario: Scenario, controllers: Sequence[str], runs: int, *, s
     seed : int
         Campaign seed.
     grids : mapping, optional
-        Knob values per knob name ("h_act", "d_m") [m]; default :data:`DEFAULT_GRIDS`.
+        Knob values [m] per knob name ("h_act", "d_m", "m"; default :data:`DEFAULT_GRIDS`) or
+        per controller name (which takes precedence for that controller).
     nthread : int
         Physics threads of the lockstep batches (0: every CPU).
     on_point : callable, optional
         Called after each point (progress).
+    store : callable, optional
+        Given the seeds, the cache of finished points: a stored point with the same inputs is
+        reused, a new one stored as soon as it is done (a sweep resumes where it stopped).
 
     """
     grids = {**DEFAULT_GRIDS, **(grids or {})}
     seeds = campaign_seeds(scenario, runs, seed)
     ideal = ideal_study(scenario, seeds)
+    cache = None if store is None else store(seeds)
     knobs: dict[str, str] = {}
     curves: dict[str, list[Point]] = {}
     defaults: dict[str, float | None] = {}
@@ -146,13 +167,18 @@ def run_frontier(scenario: Scenario, controllers: Sequence[str], runs: int, *, s
             raise ControllerError(f"{name} has no safety knob; the frontier compares "
                                   "safety-aware controllers only")
         knobs[name], defaults[name], curves[name] = knob, margin_of(base), []
-        for margin in grids[knob]:
-            rows = batch_metrics(scenario, with_margin(base, margin), seeds, nthread=nthread)
-            point = summarize_point(margin, rows)
+        for margin in grids.get(name, grids[knob]):
+            point = None if cache is None else cache.load(name, knob, margin)
+            if point is None:
+                rows = batch_metrics(scenario, with_margin(base, margin), seeds, nthread=nthread)
+                point = summarize_point(margin, rows)
+                if cache is not None:
+                    cache.save(name, knob, margin, point)
             curves[name].append(point)
             if on_point is not None:
                 on_point(name, point)
-    return Frontier(scenario, list(seeds), knobs, curves, ideal, defaults)
+    provenance = {} if cache is None else dict(cache.provenance)
+    return Frontier(scenario, list(seeds), knobs, curves, ideal, defaults, provenance)
 
 
 def ideal_at(ideal: IdealStudy, rate: float) -> dict[str, float] | None:
@@ -171,7 +197,7 @@ def matched(frontier: Frontier, rate: float = 0.0) -> list[dict[str, Any]]:
         best = min(ok, key=lambda p: p.margin_m) if ok else None
         ref = ideal_at(frontier.ideal, best.violation_rate if best else rate)
         ratio = (best.rmse_m / ref["rmse_m"] if best and best.rmse_m is not None and ref
-                 else None)
+                 and ref["rmse_m"] > 0 else None)  # no ratio to an ideal of zero error
         out.append({"controller": name, "knob": frontier.knobs[name],
                     "point": best, "ideal": ref, "ratio_to_ideal": ratio})
     return out

@@ -13,6 +13,7 @@ from testbed.scenarios import resolve_scenario
 from testbed.study import fmt
 from testbed.study.frontier import FRONTIER_CONTROLLERS, available, run_frontier
 from testbed.study.frontier_files import FRONTIER_MD, write_frontier
+from testbed.study.frontier_store import PointStore
 
 
 def add_command(subparsers: Any,
@@ -30,8 +31,14 @@ def add_command(subparsers: Any,
                     help="seeds per knob value (default 100)")
     fr.add_argument("--seed", type=seed_int, default=0, help="campaign seed (default 0)")
     fr.add_argument("--grid", action="append", default=[], metavar="KNOB=M1,M2,...",
-                    help="knob values [m], e.g. --grid d_m=0,0.01,0.02 (knobs: h_act, d_m, m)")
+                    help="knob values [m] per knob (h_act, d_m, m) or per controller, e.g. "
+                    "--grid d_m=0,0.01,0.02 --grid mpc=0.015,0.02")
     fr.add_argument("--out", type=Path, default=Path("out/frontier"), help="output directory")
+    fr.add_argument("--fresh", action="store_true",
+                    help="recompute every point (default: reuse the points stored under "
+                    "OUT/points with the same controller, scenario and seeds)")
+    fr.add_argument("--nthread", type=int, default=0,
+                    help="physics threads per batch (default 0: every CPU)")
     fr.add_argument("--no-progress", action="store_true", help="no progress lines")
 
 
@@ -40,17 +47,18 @@ def run_command(args: argparse.Namespace) -> int | None:
     return _run(args) if args.command == "frontier" else None
 
 
-def _grids(items: Sequence[str]) -> dict[str, tuple[float, ...]]:
+def _grids(items: Sequence[str], names: Sequence[str]) -> dict[str, tuple[float, ...]]:
     out = {}
     for item in items:
-        knob, sep, values = item.partition("=")
+        key, sep, values = item.partition("=")
         try:
-            if not sep or knob not in ("h_act", "d_m", "m"):
+            if not sep or key not in ("h_act", "d_m", "m", *names):
                 raise ValueError
-            out[knob] = tuple(float(v) for v in values.split(","))
+            out[key] = tuple(float(v) for v in values.split(","))
         except ValueError:
-            raise TestbedError(f"--grid needs KNOB=M1,M2,... with KNOB h_act, d_m or m and "
-                               f"values in metres, got {item!r}") from None
+            raise TestbedError(f"--grid needs KEY=M1,M2,... with KEY a knob (h_act, d_m, m) or "
+                               f"one of the controllers ({', '.join(names)}) and values in "
+                               f"metres, got {item!r}") from None
     return out
 
 
@@ -58,15 +66,21 @@ def _run(args: argparse.Namespace) -> int:
     scenario = resolve_scenario(args.scenario, args.scenario_file, args.set)
     names = available(FRONTIER_CONTROLLERS) if args.controllers is None else [
         n.strip() for n in args.controllers.split(",") if n.strip()]
-    grids = _grids(args.grid)
+    grids = _grids(args.grid, names)
+    if args.nthread < 0:
+        raise TestbedError(f"--nthread must be >= 0, got {args.nthread}")
 
     def progress(name: str, p: Any) -> None:
         if not args.no_progress:
             print(f"{name} at {p.margin_m * 1e3:.1f} mm: violations {p.violated + p.failed}/"
                   f"{p.runs}, RMSE {fmt.number(p.rmse_m, 1e3, 4)} mm", flush=True)
 
+    def store(seeds: Sequence[int]) -> PointStore:
+        return PointStore(args.out, scenario, seeds)
+
     frontier = run_frontier(scenario, names, args.runs, seed=args.seed, grids=grids,
-                            on_point=progress)
+                            nthread=args.nthread, on_point=progress,
+                            store=None if args.fresh else store)
     write_frontier(frontier, args.out)
     print((args.out / FRONTIER_MD).read_text())
     print(f"written: {args.out}/frontier.json, frontier.md, frontier.png")

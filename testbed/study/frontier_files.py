@@ -40,6 +40,9 @@ def frontier_dict(frontier: Frontier) -> dict[str, Any]:
         "ideal": frontier.ideal.table(),
         "ideal_smallest_safe_margin_m": frontier.ideal.smallest_safe_margin(),
         "matched_zero": rows(0.0), "matched_low": rows(LOW_VIOLATION_RATE),
+        "provenance": frontier.provenance,
+        "code_versions": sorted({(p.get("code") or {}).get("source_sha256", "unknown")
+                                 for p in frontier.provenance.values()}),
     }
 
 
@@ -56,6 +59,11 @@ def markdown(data: dict[str, Any]) -> str:
              "ideal tracker at the smallest margin with at most the same violation rate on the "
              f"same seeds (smallest margin with none: "
              f"{fmt.mm(data['ideal_smallest_safe_margin_m'])}).", ""]
+    versions = data.get("code_versions") or []
+    if len(versions) > 1:
+        lines += [f"Points made by {len(versions)} versions of the code (source sha256 "
+                  + ", ".join(v[:12] for v in versions) + "); each point's is in "
+                  "`frontier.json` (`provenance`).", ""]
     for key, title in (("matched_zero", "zero violations"),
                        ("matched_low", f"at most {LOW_VIOLATION_RATE:.0%} violations")):
         lines += [f"## Each controller at the smallest knob value with {title}", "",
@@ -106,7 +114,7 @@ def write_frontier(frontier: Frontier, out: str | Path) -> dict[str, Any]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     data = frontier_dict(frontier)
-    (out / FRONTIER_JSON).write_text(json.dumps(fmt.jsonable(data), indent=2) + "\n")
+    (out / FRONTIER_JSON).write_text(json.dumps(data, indent=2, default=fmt.jsonable) + "\n")
     (out / FRONTIER_MD).write_text(markdown(data) + "\n")
     figure(data, out / FRONTIER_PNG)
     return data
