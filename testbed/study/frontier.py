@@ -57,6 +57,8 @@ class Point:
     tv_u_window: float | None
     #: min h of each run [m], in seed order (None for a failed run).
     min_h_runs: list[float | None] = field(default_factory=list)
+    #: RMSE of each run [m], in seed order (None for a failed run).
+    rmse_runs: list[float | None] = field(default_factory=list)
 
     @property
     def violation_rate(self) -> float:
@@ -98,7 +100,7 @@ def _mean(values: Sequence[float | None]) -> float | None:
 
 def summarize_point(margin: float, rows: Sequence[Mapping[str, Any]]) -> Point:
     """A knob value's statistics from its metrics rows (failed runs apart, never averaged)."""
-    ok = [r for r in rows if not r.get("diverged") and r.get("failure") is None]
+    ok = [r for r in rows if not _failed(r)]
     min_h = [r["min_h_m"] for r in ok if r.get("min_h_m") is not None]
     return Point(
         margin_m=float(margin), runs=len(rows), failed=len(rows) - len(ok),
@@ -109,8 +111,13 @@ def summarize_point(margin: float, rows: Sequence[Mapping[str, Any]]) -> Point:
                         default=None),
         min_h_q001_m=float(np.quantile(min_h, 0.001)) if min_h else None,
         tv_u_window=_mean([r.get("tv_u_window") for r in ok]),
-        min_h_runs=[None if r.get("failure") is not None else r.get("min_h_m") for r in rows],
+        min_h_runs=[None if _failed(r) else r.get("min_h_m") for r in rows],
+        rmse_runs=[None if _failed(r) else r.get("rmse_m") for r in rows],
     )
+
+
+def _failed(row: Mapping[str, Any]) -> bool:
+    return bool(row.get("diverged")) or row.get("failure") is not None
 
 
 def available(names: Sequence[str]) -> list[str]:
