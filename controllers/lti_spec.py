@@ -16,6 +16,8 @@ Sidecar schema (version 1)::
       "input_params": {"safety_signal": {"activation_m": 0.05}},  # parameters of groups
       "feedforward": "reference_velocity",   # optional group added to the output, or null
       "plant_hash": "sha256:...",            # hash of the design plant, or null
+      "regime": "paper",                     # optional: the regime it was designed for
+                                             # (docs/regimes.md; absent: "paper")
       "synthesis": {...}                     # free-form: weights, D-K history, gamma, mu
     }
 """
@@ -129,6 +131,7 @@ class LTISpec:
             "feedforward": self.feedforward,
             "input_params": self.input_params,
             "plant_hash": self.metadata.get("plant_hash"),
+            **({"regime": self.metadata["regime"]} if self.metadata.get("regime") else {}),
             "synthesis": self.metadata.get("synthesis", {}),
         }
 
@@ -214,5 +217,6 @@ def load_lti(path: str | Path) -> LTISpec:
         command_level=meta["command_level"], inputs=tuple(meta["inputs"]),
         feedforward=meta.get("feedforward"),
         input_params=dict(meta.get("input_params") or {}),
-        metadata={"plant_hash": meta.get("plant_hash"), "synthesis": meta.get("synthesis", {})},
+        metadata={"plant_hash": meta.get("plant_hash"), "synthesis": meta.get("synthesis", {}),
+                  **({"regime": str(meta["regime"])} if meta.get("regime") else {})},
     )

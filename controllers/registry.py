@@ -20,6 +20,7 @@ from controllers.lti_spec import load_lti
 from controllers.mpc import MPC
 from controllers.mpc_store import PREDICTION_MODEL_FILE, load_prediction_model
 from controllers.mpc_task import DEFAULT_TASK_SCALE, DEFAULT_TASK_WEIGHT
+from controllers.regime_store import LEGACY_REGIME, STORED_BUILTINS, regime_controller, tag
 from testbed.errors import ControllerError
 
 #: Where synthesized controllers (NAME.npz + NAME.json) and the MPC model are looked up.
@@ -105,13 +106,17 @@ def make_controller(name_or_path: str) -> Controller:
     space (:mod:`controllers.lti_mat`).
     """
     if name_or_path in BUILTIN:
-        return BUILTIN[name_or_path]()
+        controller = BUILTIN[name_or_path]()
+        return tag(controller, LEGACY_REGIME) if name_or_path in STORED_BUILTINS else controller
     if name_or_path.endswith((".npz", ".json")):
         return LTIController(load_lti(name_or_path))
     if name_or_path.endswith(".mat"):
         return LTIController(load_mat(name_or_path))
     if (SYNTHESIZED_DIR / f"{name_or_path}.npz").is_file():
         return synthesized(name_or_path)
+    regime, sep, short = name_or_path.partition("/")
+    if sep and (SYNTHESIZED_DIR / regime).is_dir():  # REGIME/NAME (controllers/regime_store.py)
+        return regime_controller(SYNTHESIZED_DIR, regime, short)
     raise ControllerError(
         f"unknown controller {name_or_path!r}; valid: {', '.join(controller_names())} "
         f"(or a path to NAME.npz or K.mat)"
