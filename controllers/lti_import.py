@@ -84,6 +84,22 @@ def discretize(mats: Mapping[str, Array], dt: float, method: str,
     return {k: np.asarray(getattr(sysd, k), dtype=float) for k in "ABCD"}
 
 
+def _real_matrices(mats: Mapping[str, Any], source: str, p: int) -> dict[str, Array]:
+    """A, B, C, D as finite float matrices; a static gain (empty A) gets (0, p), (3, 0) B, C."""
+    arrays = {}
+    for key in "ABCD":
+        arr = np.asarray(mats[key])
+        if arr.dtype.kind not in "biuf" or arr.ndim > 2:
+            raise ControllerError(f"{source}: {key} must be a real 2-D matrix, got "
+                                  f"{arr.dtype} of shape {arr.shape}")
+        arrays[key] = np.atleast_2d(arr.astype(float)) if arr.size else arr.astype(float)
+        if not np.all(np.isfinite(arrays[key])):
+            raise ControllerError(f"{source}: {key} contains NaN or inf")
+    if arrays["A"].size == 0:  # a static gain: MATLAB stores A, B, C as empty matrices
+        arrays.update(A=np.zeros((0, 0)), B=np.zeros((0, p)), C=np.zeros((3, 0)))
+    return arrays
+
+
 def spec_from_matrices(
     mats: Mapping[str, Any], ts: float | None, *, source: str, name: str,
     command_level: CommandLevel | str, inputs: Sequence[str], feedforward: str | None = None,
@@ -106,19 +122,9 @@ def spec_from_matrices(
         input groups, units that disagree with them, or an unstable A.
 
     """
-    arrays = {}
-    for key in "ABCD":
-        arr = np.asarray(mats[key])
-        if arr.dtype.kind not in "biuf" or arr.ndim > 2:
-            raise ControllerError(f"{source}: {key} must be a real 2-D matrix, got "
-                                  f"{arr.dtype} of shape {arr.shape}")
-        arrays[key] = np.atleast_2d(arr.astype(float)) if arr.size else arr.astype(float)
-        if not np.all(np.isfinite(arrays[key])):
-            raise ControllerError(f"{source}: {key} contains NaN or inf")
     inputs = tuple(inputs)
-    p = sum(MEASUREMENTS[g].size for g in inputs if g in MEASUREMENTS)
-    if arrays["A"].size == 0:  # a static gain: MATLAB stores A, B, C as empty matrices
-        arrays.update(A=np.zeros((0, 0)), B=np.zeros((0, p)), C=np.zeros((3, 0)))
+    arrays = _real_matrices(mats, source, sum(MEASUREMENTS[g].size for g in inputs
+                                              if g in MEASUREMENTS))
     continuous = ts is None or ts == 0
     if continuous and require_discrete:
         raise ControllerError(f"{source}: continuous-time ({ts_name} = {ts!r}) but a discrete "

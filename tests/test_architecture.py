@@ -33,6 +33,8 @@ ALLOWED: dict[str, tuple[str, ...]] = {
                       "testbed.arm", "testbed.errors"),
     "testbed.env": ("testbed.runner", "testbed.scenarios", "controllers", "testbed.arm",
                     "testbed.errors"),
+    "testbed.gym_env": ("testbed.media", "testbed.runner", "testbed.scenarios", "controllers",
+                        "testbed.arm", "testbed.errors"),
     "testbed.campaign": ("testbed.campaign", "testbed.runner", "testbed.scenarios",
                          "controllers", "testbed.arm", "testbed.errors"),
     "testbed.study": ("testbed.study", "testbed.campaign", "testbed.design", "testbed.media",

@@ -181,3 +181,18 @@ def test_missing_mat_file_and_cli_one_line_error(tmp_path, capsys) -> None:
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and "\n" not in err and str(path) in err
     assert "unstable" in err
+
+
+def test_static_gain_mat_is_the_velocity_pd(tmp_path) -> None:
+    """MATLAB's empty A, B, C of a static gain: u = qdot_d + kp (q_d - q), the PD baseline."""
+    from controllers.baselines import VelocityPD
+
+    pd = VelocityPD()
+    path = _write_mat(tmp_path, {"A": np.zeros((0, 0)), "B": np.zeros((0, 0)),
+                                 "C": np.zeros((0, 0)), "D": pd.kp * np.eye(3), "Ts": 1e-3},
+                      MU_TOML.replace('"mu"', '"pd_mat"'))
+    spec = load_mat(path)
+    assert spec.order == 0 and spec.B.shape == (0, 3) and spec.C.shape == (3, 0)
+    scenario = shortened("paper", 0.3)
+    ours, theirs = simulate(scenario, make_controller(str(path)), 1), simulate(scenario, pd, 1)
+    np.testing.assert_allclose(ours.log.q, theirs.log.q, rtol=0, atol=1e-12)
