@@ -6,7 +6,9 @@ defines one (LTI designs, PD, computed torque), else N copies stepped in a loop.
 :mod:`testbed.runner.loop`, the same as :func:`testbed.runner.simulate`'s, so a batched run
 equals the single run of its seed step for step, except where a batched matrix product sums in
 another order than the single one (LTI, CTC: within 1e-12). ``cpu_ms_*`` of a vectorized
-policy are its time per step divided by the number of runs.
+policy are its time per step divided by the number of runs. :func:`run_scenarios` is the same
+batch with a scenario per run (its own fixed realization and disturbance; the falsifier's
+population).
 """
 
 from __future__ import annotations
@@ -14,15 +16,18 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import numpy as np
+
 from controllers.base import Controller
 from controllers.batched import LoopedPolicy, batched_policy, has_batched
 from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.reference import JointTrajectory, sample_trajectory
+from testbed.errors import ScenarioError
 from testbed.runner.log import RunResult
-from testbed.runner.loop import lockstep
+from testbed.runner.loop import Lockstep, lockstep
 from testbed.scenarios import Scenario
 
-__all__ = ["batch_metrics", "has_batched", "run_batch"]
+__all__ = ["batch_metrics", "has_batched", "run_batch", "run_scenarios"]
 
 
 def run_batch(
@@ -61,12 +66,93 @@ def run_batch(
     traj = reference if reference is not None else sample_trajectory(
         scenario.path, CONTROL_PERIOD_S, scenario.duration_s
     )
-    if isinstance(controller, Controller):
-        policy = batched_policy(controller, len(seeds), nthread=nthread, vectorize=vectorize)
-    else:
-        policy = LoopedPolicy([controller() for _ in seeds])
+    policy = _policy(controller, len(seeds), nthread, vectorize)
     realizations = [scenario.realize(s) for s in seeds]
     return lockstep(scenario, policy, realizations, traj, nthread=nthread, keep_logs=keep_logs)
+
+
+def _policy(controller: Controller | Callable[[], Controller], n: int, nthread: int,
+            vectorize: bool) -> Any:
+    if isinstance(controller, Controller):
+        return batched_policy(controller, n, nthread=nthread, vectorize=vectorize)
+    return LoopedPolicy([controller() for _ in range(n)])
+
+
+#: What the scenarios of one :func:`run_scenarios` batch may differ in (besides ``name``): the
+#: fields a realization is drawn from, and the disturbance's amplitude and phase.
+PER_RUN_FIELDS: dict[str, tuple[str, ...]] = {
+    "uncertainty": ("mode", "spread", "mass_scale", "inertia_scale"),
+    "obstacle": ("belief_error_std_m", "belief_offset_m"),
+    "disturbance": ("amplitude", "phase"),
+}
+
+
+def _shared_part(scenario: Scenario) -> dict[str, Any]:
+    data = scenario.to_dict()
+    data.pop("name")
+    for section, fields in PER_RUN_FIELDS.items():
+        for name in fields:
+            data[section].pop(name)
+    return data
+
+
+class _PerRunDisturbance(Lockstep):
+    """The lockstep loop with each run's own disturbance torque (same on/off window)."""
+
+    def __init__(self, scenarios: Sequence[Scenario], *args: Any, **kwargs: Any) -> None:
+        self.scenarios = list(scenarios)
+        super().__init__(self.scenarios[0], *args, **kwargs)
+
+    def _schedule(self) -> None:
+        """The base schedule, then tau_d per run, shape (n, N, 3), and the union's on/off steps."""
+        super()._schedule()
+        t = self.traj.t[: self.n]
+        self.tau_d = np.stack([s.disturbance.torque(t) for s in self.scenarios], axis=1)
+        on = np.flatnonzero(np.any(self.tau_d != 0, axis=(1, 2)))
+        self.k_on, self.k_off = (int(on[0]), int(on[-1]) + 1) if on.size else (self.n, self.n)
+
+
+def run_scenarios(
+    scenarios: Sequence[Scenario],
+    controller: Controller | Callable[[], Controller],
+    seeds: Sequence[int],
+    *,
+    reference: JointTrajectory | None = None,
+    nthread: int = 0,
+    vectorize: bool = True,
+    keep_logs: bool = True,
+) -> list[RunResult]:
+    """Run i is ``scenarios[i]`` with ``seeds[i]``: one lockstep batch of per-run scenarios.
+
+    The scenarios may differ only in :data:`PER_RUN_FIELDS` (and their names): what each run
+    is realized from (mass/inertia scales, obstacle belief) and its disturbance's amplitude and
+    phase. Run i equals ``simulate(scenarios[i], controller, seeds[i])`` as a run of
+    :func:`run_batch` equals its single run (bit for bit, or within 1e-12 where a batched
+    matrix product sums in another order). Metrics are judged on ``scenarios[0]``, which
+    shares everything they read (true obstacle, windows, limits); ``scenario`` in each row is
+    its name. Options as :func:`run_batch`.
+    """
+    scenarios, seeds = list(scenarios), [int(s) for s in seeds]
+    if len(scenarios) != len(seeds):
+        raise ScenarioError(f"run_scenarios needs one seed per scenario, got {len(seeds)} seeds "
+                            f"for {len(scenarios)} scenarios")
+    if not seeds:
+        return []
+    shared = _shared_part(scenarios[0])
+    for s in scenarios[1:]:
+        if _shared_part(s) != shared:
+            raise ScenarioError(
+                f"scenario {s.name!r} differs from {scenarios[0].name!r} outside the per-run "
+                f"fields {PER_RUN_FIELDS}; one batch runs one experiment")
+    traj = reference if reference is not None else sample_trajectory(
+        scenarios[0].path, CONTROL_PERIOD_S, scenarios[0].duration_s)
+    realizations = [s.realize(seed) for s, seed in zip(scenarios, seeds, strict=True)]
+    policy = _policy(controller, len(seeds), nthread, vectorize)
+    results = _PerRunDisturbance(scenarios, policy, realizations, traj, nthread=nthread,
+                                 keep_logs=keep_logs).run()
+    for s, r in zip(scenarios, results, strict=True):
+        r.scenario, r.metrics["scenario"] = s, s.name
+    return results
 
 
 def batch_metrics(
