@@ -10,6 +10,7 @@ from typing import Any
 
 from testbed.campaign.cli import seed_int
 from testbed.errors import TestbedError
+from testbed.runner.regime import regime_gate
 from testbed.scenarios import resolve_scenario
 from testbed.study.falsify import OBJECTIVES, OPTIMIZERS, check_arguments
 from testbed.study.falsify_space import (
@@ -76,10 +77,12 @@ def _run(args: argparse.Namespace) -> int:
 
     check_arguments(args.budget, args.objective, args.optimizer)  # before any work
     scenario = resolve_scenario(args.scenario, args.scenario_file, args.set)
+    # the scenario's regime's own design, as ``run`` picks it (so the replay runs the same one)
+    (controller,), _ = regime_gate(scenario, [args.controller])
     space = SearchSpace.of(scenario, belief_sigmas=args.belief_sigmas,
                            disturbance_scale=_pair(args.disturbance_scale),
                            phase_range_rad=args.phase_range, noise_seed=args.noise_seed)
-    result = falsify(scenario, args.controller, budget=args.budget, objective=args.objective,
+    result = falsify(scenario, controller, budget=args.budget, objective=args.objective,
                      optimizer=args.optimizer, seed=args.seed, space=space,
                      compare=not args.no_compare, mu=not args.no_mu)
     data = write_falsify(result, args.out)
