@@ -129,7 +129,7 @@ def spec_from_matrices(
     if continuous and require_discrete:
         raise ControllerError(f"{source}: continuous-time ({ts_name} = {ts!r}) but a discrete "
                               f"controller is required; give {ts_name} = {dt} s")
-    if not continuous and not np.isclose(ts, dt, rtol=0, atol=_DT_TOL_S):
+    if ts is not None and not continuous and not np.isclose(ts, dt, rtol=0, atol=_DT_TOL_S):
         raise ControllerError(f"{source}: sample time {ts_name} = {ts} s, the testbed's "
                               f"control period is {dt} s; resample it (MATLAB: d2d(K, {dt})) "
                               "or give the continuous-time controller")

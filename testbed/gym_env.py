@@ -158,7 +158,7 @@ class SteppedLoop(Lockstep):
         return self._results()[0]
 
 
-class Arm3ObstacleEnv(gymnasium.Env[dict[str, Array], Array]):
+class Arm3ObstacleEnv(gymnasium.Env[dict[str, Any], Array]):
     """Track the scenario's circle past the obstacle (module docstring: spaces, reward).
 
     Parameters
@@ -274,7 +274,7 @@ class Arm3ObstacleEnv(gymnasium.Env[dict[str, Array], Array]):
                 loop.n_active = 0  # the episode is over
         return self._observation(meas, k), float(reward), terminated, truncated, info
 
-    def render(self) -> Array | None:  # type: ignore[override]
+    def render(self) -> Array | None:
         """An (H, W, 3) uint8 frame of the current state (``render_mode="rgb_array"``)."""
         if self.render_mode != "rgb_array":
             return None
