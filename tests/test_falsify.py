@@ -124,9 +124,11 @@ def test_the_mass_fit_recovers_scales_it_can_express() -> None:
     assert residual < 1e-9 and cosine == pytest.approx(1.0)
     clipped, residual, _ = fit_scales(jac, 3 * target, -0.2 * np.ones(6), 0.2 * np.ones(6))
     assert np.all(np.abs(clipped) <= 0.2 + 1e-12) and residual > 0
-    assert verdict({"certified": True}, {"failure": "unstable", "diverged": True})[
-        "consistent"] is False
-    assert verdict({"certified": True}, {"failure": None, "diverged": False})["consistent"]
+    own = {"certified": True, "design": "mu", "controller": "mu"}
+    assert verdict(own, {"failure": "unstable", "diverged": True})["consistent"] is False
+    assert verdict(own, {"failure": None, "diverged": False})["consistent"]
+    cascade = own | {"controller": "mu_cbf"}  # the CBF filter is outside the certificate
+    assert verdict(cascade, {"failure": "unstable", "diverged": True})["consistent"]
 
 
 def test_the_mu_worst_delta_of_mu_maps_to_scales_in_the_box() -> None:

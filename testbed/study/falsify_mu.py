@@ -154,18 +154,26 @@ def verdict(mapped: dict[str, Any], worst_metrics: dict[str, Any]) -> dict[str, 
     """Whether the worst case found is consistent with the design's certificate.
 
     A certificate (mu upper peak < 1) claims robust stability and weighted tracking
-    performance for every plant in the input-multiplicative cover, which by construction
-    covers the box's sampled linearizations. In MuJoCo that can be contradicted by a worst case
-    that diverges or stops tracking (a recorded failure). A barrier violation (min h < 0) does
-    not contradict it: the certificate of ``mu`` has no safety channel (the CBF cascade is
-    outside mu analysis), and that of the DSA designs bounds a linearized barrier signal, not
-    the nonlinear barrier with a belief error.
+    performance of the design's own loop for every plant in the input-multiplicative cover,
+    which by construction covers the box's sampled linearizations. In MuJoCo that can be
+    contradicted by a worst case of *that loop* that diverges or stops tracking (a recorded
+    failure). It cannot be contradicted by a cascade built on the design (``mu_cbf``: the CBF
+    filter is outside mu analysis), nor by a barrier violation (min h < 0): the certificate of
+    ``mu`` has no safety channel, and that of the DSA designs bounds a linearized barrier
+    signal, not the nonlinear barrier with a belief error.
     """
     failed = worst_metrics.get("failure") is not None or bool(worst_metrics.get("diverged"))
-    consistent = not (mapped["certified"] and failed)
-    return {"certified": mapped["certified"], "worst_case_failed": failed,
-            "consistent": consistent,
-            "note": ("consistent: the worst case found stays stable and tracking, as the "
-                     "certificate claims" if consistent and mapped["certified"] else
-                     "no certificate to contradict (mu upper peak >= 1)" if consistent else
-                     "INCONSISTENT: a certified design fails inside the covered box")}
+    own = mapped.get("controller", mapped["design"]) == mapped["design"]
+    consistent = not (mapped["certified"] and own and failed)
+    if not mapped["certified"]:
+        note = "no certificate to contradict (mu upper peak >= 1)"
+    elif not consistent:
+        note = "INCONSISTENT: the certified loop fails inside the covered box"
+    elif not own:
+        note = (f"not covered: the certificate of {mapped['design']} is for its linear loop, "
+                f"not the filter of {mapped['controller']}; the worst case "
+                + ("fails" if failed else "stays stable and tracking"))
+    else:
+        note = "consistent: the worst case stays stable and tracking, as the certificate claims"
+    return {"certified": mapped["certified"], "covers_controller": own,
+            "worst_case_failed": failed, "consistent": consistent, "note": note}
