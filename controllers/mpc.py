@@ -17,10 +17,12 @@ measured qdot; for j >= 1 the predicted mean velocity d_{j-1} = (q_j - q_{j-1})/
 qdot). qbar is the predicted path of the previous plan shifted by one step (``linearize="path"``)
 or the current q (``"current"``); either way h is re-linearized every step.
 
-Infeasible or unsolved QP: the same QP with one slack s >= 0 on all obstacle rows and the exact
-penalty rho_s s in the cost (equal to the hard solution whenever that one exists and rho_s exceeds
-the sum of its multipliers); if that fails too, the previous plan shifted and clipped to the hard
-input bounds. Every case is counted in :attr:`MPC.stats`.
+A step whose unconstrained optimum satisfies every row takes it without a solver (it is then the
+exact solution; ``controllers/mpc_unconstrained.py``). Infeasible or unsolved QP: the same QP
+with one slack s >= 0 on all obstacle rows and the exact penalty rho_s s in the cost (equal to
+the hard solution whenever that one exists and rho_s exceeds the sum of its multipliers); if
+that fails too, the previous plan shifted and clipped to the hard input bounds. Every case is
+counted in :attr:`MPC.stats`.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from controllers.mpc_model import (
     start_state,
     step_terms,
 )
+from controllers.mpc_unconstrained import unconstrained_plans
 from testbed.arm.types import Array
 from testbed.errors import ControllerError
 
@@ -160,7 +163,7 @@ class MPC(Controller):
         self.last: dict[str, Array] = {}
         self._scale = np.ones(n_p)
         self.stats = {
-            "steps": 0, "solved": 0, "not_solved": 0, "hard_status": {},
+            "steps": 0, "solved": 0, "unconstrained": 0, "not_solved": 0, "hard_status": {},
             "hard_pri_res_max": 0.0, "soft_fallback": 0, "shift_fallback": 0,
             "violation_max_m": 0.0, "iterations_total": 0, "iterations_mean": 0.0}
 
@@ -197,12 +200,17 @@ class MPC(Controller):
             self._x_s, self._u_prev, self._plan = start_state(d, qdot)
         terms = step_terms(d, ctx.barrier, obs.k, self._x_s, obs.q[None], qdot, self._plan,
                            self._u_prev)
-        self.load_qp(terms, 0)
-        self.qp.solve()
-        self._plan[0] = self.finish_qp(terms, 0, obs.qdot)
+        plans, feasible = unconstrained_plans(d, terms)
+        if feasible[0]:
+            self._plan[0] = self.accept_unconstrained(plans[0])
+        else:
+            self.load_qp(terms, 0)
+            self.qp.solve()
+            self._plan[0] = self.finish_qp(terms, 0, obs.qdot)
         u0 = self._plan[:, :3]
         scale = terms.scale[0]
-        self.last = {"x0": terms.x0[0], "plan": self._plan[0].copy(), "lin_q": terms.lin_q[0],
+        self.last = {"x0": terms.x0[0], "plan": self._plan[0].copy(), "g": terms.g[0],
+                     "terms": terms, "unconstrained": bool(feasible[0]), "lin_q": terms.lin_q[0],
                      "h_bar": terms.h_bar[0], "grad": terms.grad[0],
                      "rows": terms.rows[0] * scale[:, None], "lower": terms.lower_obs[0] * scale}
         self._x_s = advance_servo(d, self._x_s, u0)
@@ -229,6 +237,19 @@ class MPC(Controller):
         res = self.qp.results
         res.x[:] = terms.shifted[i]
         res.z[:] = self._z
+
+    def accept_unconstrained(self, plan: Array) -> Array:
+        """The plan of a step whose unconstrained optimum is feasible (the exact QP solution).
+
+        No solver runs; every multiplier is zero, so the duals for the next warm start are.
+        Counted in ``stats["unconstrained"]`` (and in ``solved``).
+        """
+        self.stats["steps"] += 1
+        self.stats["solved"] += 1
+        self.stats["unconstrained"] += 1
+        self._z[:] = 0.0
+        self.stats["iterations_mean"] = self.stats["iterations_total"] / self.stats["steps"]
+        return plan
 
     def finish_qp(self, terms: StepTerms, i: int, qdot: Array) -> Array:
         """Run i's plan after the hard solve, else the fallback's; the solver counts updated."""

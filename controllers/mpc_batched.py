@@ -6,8 +6,10 @@ Per step, the predictions, the barrier linearization of all N Np points (one
 input bounds and the gradients are one set of array operations (``mpc_model.step_terms`` with
 B = N, the same function the single MPC calls with B = 1). Each run then keeps its own MPC
 copy, whose hard QP, soft fallback, warm starts and ``stats`` are exactly the single
-controller's (``MPC.load_qp``, ``MPC.finish_qp``). The results equal the single controller's to
-the solver tolerance (the batched matrix products sum in another order; ProxQP stops at
+controller's (``MPC.load_qp``, ``MPC.finish_qp``); a run whose unconstrained optimum is
+feasible takes it without a solver, as the single one does (``MPC.accept_unconstrained``).
+The results equal the single controller's to the solver tolerance (the batched matrix
+products sum in another order; ProxQP stops at
 eps_abs = 1e-7, so rounding-level differences move its iterates by about that much: measured
 up to 2.4e-7 rad/s in the commands, less than two single runs of one seed differ).
 """
@@ -24,6 +26,7 @@ import numpy as np
 from controllers.base import ControllerContext
 from controllers.batched import BatchPolicy
 from controllers.mpc_model import Design, StepTerms, advance_servo, start_state, step_terms
+from controllers.mpc_unconstrained import unconstrained_plans
 from testbed.arm.kinematics import Barrier
 from testbed.arm.types import Array, CommandLevel
 from testbed.errors import ControllerError
@@ -50,6 +53,8 @@ class RunMPC(Protocol):
     def reset(self, context: ControllerContext) -> None: ...  # noqa: D102
 
     def load_qp(self, terms: StepTerms, i: int) -> None: ...  # noqa: D102
+
+    def accept_unconstrained(self, plan: Array) -> Array: ...  # noqa: D102
 
     def finish_qp(self, terms: StepTerms, i: int, qdot: Array) -> Array: ...  # noqa: D102
 
@@ -126,12 +131,16 @@ class BatchedMPC(BatchPolicy):
         if k == 0:
             self._x_s, self._u_prev, self._plan = start_state(d, qdot)
         terms = step_terms(d, self._barrier, k, self._x_s, q, qdot, self._plan, self._u_prev)
+        plans, feasible = unconstrained_plans(d, terms)
         shared = clock() - start
         for i, run in enumerate(self._runs):
             t0 = clock()
-            run.load_qp(terms, i)
-            run.qp.solve()
-            self._plan[i] = run.finish_qp(terms, i, qdot[i])
+            if feasible[i]:
+                self._plan[i] = run.accept_unconstrained(plans[i])
+            else:
+                run.load_qp(terms, i)
+                run.qp.solve()
+                self._plan[i] = run.finish_qp(terms, i, qdot[i])
             cpu[i] = clock() - t0
         t0 = clock()
         u0 = self._plan[:, :3]

@@ -104,6 +104,7 @@ def test_predicted_constraint_matches_the_barrier_linearization(model) -> None:
 def test_warm_started_solution_matches_a_cold_tight_solve(model) -> None:
     mpc = MPC(model)
     simulate(shortened("nominal", 2.0), mpc, seed=0)
+    mpc.load_qp(mpc.last["terms"], 0)  # the last step's QP (also if it took the shortcut)
     qp = mpc.qp
     cold = proxqp.dense.QP(15, 0, len(mpc._l), False)
     cold.settings.eps_abs, cold.settings.eps_rel = 1e-11, 0.0
@@ -116,6 +117,7 @@ def test_warm_started_solution_matches_a_cold_tight_solve(model) -> None:
 def test_soft_qp_equals_the_hard_solution_when_feasible(model) -> None:
     mpc = MPC(model)
     simulate(shortened("nominal", 2.0), mpc, seed=0)
+    mpc.load_qp(mpc.last["terms"], 0)  # the last step's QP (also if it took the shortcut)
     g = np.asarray(mpc.qp.model.g)
     hard = mpc.last["plan"]
     soft = mpc._fallback(g, hard, np.zeros(3))
@@ -182,3 +184,18 @@ def test_mpc_rejects_a_model_at_another_period(model) -> None:
     slow = control.ss(model.A, model.B, model.C, model.D, 0.002)
     with pytest.raises(ControllerError, match="dt"):
         MPC(slow).reset(_context(Barrier((2.0, 2.0))))
+
+
+def test_an_unconstrained_step_is_the_exact_qp_solution(model) -> None:
+    """Where U* = -H^-1 g satisfies every row, the shortcut equals a cold, tight ProxQP solve."""
+    mpc = MPC(model)
+    simulate(shortened("nominal", 0.6), mpc, seed=0)  # far from the obstacle: rows inactive
+    assert mpc.last["unconstrained"] and mpc.stats["unconstrained"] > 0
+    mpc.load_qp(mpc.last["terms"], 0)  # the full QP of that step
+    cold = proxqp.dense.QP(15, 0, len(mpc._l), False)
+    cold.settings.eps_abs, cold.settings.eps_rel = 1e-11, 0.0
+    cold.init(mpc.design.hess, mpc.last["g"], None, None, mpc._cmat, mpc._l, mpc._u)
+    cold.solve()
+    assert cold.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
+    np.testing.assert_allclose(mpc.last["plan"], cold.results.x, atol=1e-8)
+    assert np.max(np.abs(cold.results.z)) < 1e-8  # every multiplier zero
