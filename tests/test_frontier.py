@@ -111,3 +111,23 @@ def test_a_stored_sweep_resumes_and_never_mixes_changed_inputs(scenario, tmp_pat
     fixed = run_frontier(longer, ["pd_repulsive"], 2, seed=2, grids=grids,
                          store=lambda s: PointStore(tmp_path, longer, s))
     assert fixed.curves == moved.curves
+
+
+def test_success_is_judged_against_the_ideal_on_the_same_seed() -> None:
+    import numpy as np
+
+    from testbed.study.frontier import success_rate_vs_ideal
+    from testbed.study.ideal import IdealStudy
+
+    ideal = IdealStudy(seeds=np.arange(4), margins_m=np.array([0.01, 0.02]),
+                       rmse_m=np.array([[0.010, 0.012]] * 4), window_rmse_m=np.zeros((4, 2)),
+                       min_h_m=np.array([[-0.001, 0.001]] * 4),
+                       violated=np.array([[True, False]] * 4))
+    # Seed by seed: at 1.5 x 12 mm = 18 mm; one too slow, one unsafe, one failed, one fine.
+    point = Point(0.02, 4, 1, 1, 0.0, None, None, None, None,
+                  min_h_runs=[0.003, 0.002, -0.001, None],
+                  rmse_runs=[0.0179, 0.0181, 0.010, None])
+    assert success_rate_vs_ideal(point, ideal, 0.0) == pytest.approx(0.25)
+    assert success_rate_vs_ideal(point, ideal, 0.0, ratio=2.0) == pytest.approx(0.5)
+    no_runs = Point(0.02, 4, 0, 0, 0.0, None, None, None, None)
+    assert success_rate_vs_ideal(no_runs, ideal, 0.0) is None

@@ -40,6 +40,10 @@ DEFAULT_GRIDS: dict[str, tuple[float, ...]] = {
 }
 #: The "at most 1 %" violation level of the matched-safety table.
 LOW_VIOLATION_RATE = 0.01
+#: A run succeeds when it completes, keeps min h >= 0 and its RMSE is at most this many times
+#: the belief-aware ideal's RMSE on the same seed, at the ideal's margin of the same violation
+#: level. Fixed before the 1000-run sweep was read (the 200-run means were 0.99-1.90 x).
+SUCCESS_RATIO_TO_IDEAL = 1.5
 
 
 @dataclass
@@ -188,12 +192,30 @@ def run_frontier(scenario: Scenario, controllers: Sequence[str], runs: int, *, s
     return Frontier(scenario, list(seeds), knobs, curves, ideal, defaults, provenance)
 
 
+def _ideal_index(ideal: IdealStudy, rate: float) -> int | None:
+    ok = np.flatnonzero(ideal.violation_rate <= rate + 1e-12)
+    return int(ok[0]) if ok.size else None
+
+
 def ideal_at(ideal: IdealStudy, rate: float) -> dict[str, float] | None:
     """The ideal at the smallest margin whose violation rate is at most ``rate``."""
-    ok = np.flatnonzero(ideal.violation_rate <= rate + 1e-12)
-    if not ok.size:
+    index = _ideal_index(ideal, rate)
+    return None if index is None else ideal.table()[index]
+
+
+def success_rate_vs_ideal(point: Point, ideal: IdealStudy, rate: float,
+                          ratio: float = SUCCESS_RATIO_TO_IDEAL) -> float | None:
+    """Share of the point's runs that succeed (:data:`SUCCESS_RATIO_TO_IDEAL`).
+
+    Failed runs count as failures; None without per-run RMSEs or an ideal at ``rate``.
+    """
+    index = _ideal_index(ideal, rate)
+    if index is None or len(point.rmse_runs) != point.runs or not point.runs:
         return None
-    return ideal.table()[int(ok[0])]
+    floor = ideal.rmse_m[:, index]
+    ok = [e is not None and h is not None and h >= 0 and e <= ratio * f
+          for e, h, f in zip(point.rmse_runs, point.min_h_runs, floor, strict=True)]
+    return sum(ok) / point.runs
 
 
 def matched(frontier: Frontier, rate: float = 0.0) -> list[dict[str, Any]]:
@@ -205,6 +227,10 @@ def matched(frontier: Frontier, rate: float = 0.0) -> list[dict[str, Any]]:
         ref = ideal_at(frontier.ideal, best.violation_rate if best else rate)
         ratio = (best.rmse_m / ref["rmse_m"] if best and best.rmse_m is not None and ref
                  and ref["rmse_m"] > 0 else None)  # no ratio to an ideal of zero error
+        level = best.violation_rate if best else rate
+        success = (None if best is None else
+                   success_rate_vs_ideal(best, frontier.ideal, level))
         out.append({"controller": name, "knob": frontier.knobs[name],
-                    "point": best, "ideal": ref, "ratio_to_ideal": ratio})
+                    "point": best, "ideal": ref, "ratio_to_ideal": ratio,
+                    "success_rate_vs_ideal": success})
     return out

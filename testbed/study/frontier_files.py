@@ -18,7 +18,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from testbed.study import fmt  # noqa: E402
-from testbed.study.frontier import LOW_VIOLATION_RATE, Frontier, matched  # noqa: E402
+from testbed.study.frontier import (  # noqa: E402
+    LOW_VIOLATION_RATE,
+    SUCCESS_RATIO_TO_IDEAL,
+    Frontier,
+    matched,
+)
 
 #: Files written into the output folder.
 FRONTIER_JSON, FRONTIER_MD, FRONTIER_PNG = "frontier.json", "frontier.md", "frontier.png"
@@ -46,6 +51,10 @@ def frontier_dict(frontier: Frontier) -> dict[str, Any]:
     }
 
 
+def _pct(v: float | None) -> str:
+    return "" if v is None else f"{100 * v:.1f} %"
+
+
 def _mm(v: float | None) -> str:
     """A length in mm for a table whose header carries the unit."""
     return fmt.number(v, 1e3, 4)
@@ -68,20 +77,25 @@ def markdown(data: dict[str, Any]) -> str:
                        ("matched_low", f"at most {LOW_VIOLATION_RATE:.0%} violations")):
         lines += [f"## Each controller at the smallest knob value with {title}", "",
                   "| controller | knob [mm] | violations | failed | RMSE [mm] | window RMSE [mm] "
-                  "| max error [mm] | TV(u) window | ideal RMSE [mm] | ratio to ideal |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| max error [mm] | TV(u) window | ideal RMSE [mm] | ratio to ideal "
+                  "| success vs ideal |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for row in data[key]:
             p, ideal = row["point"], row["ideal"]
             if p is None:
-                lines.append(f"| {row['controller']} | none of the grid | | | | | | | | |")
+                lines.append(f"| {row['controller']} | none of the grid | | | | | | | | | |")
                 continue
             lines.append(
                 f"| {row['controller']} | {row['knob']} = {_mm(p['margin_m'])} "
                 f"| {p['violated']} / {p['runs']} | {p['failed']} | {_mm(p['rmse_m'])} "
                 f"| {_mm(p['window_rmse_m'])} | {_mm(p['max_error_m'])} "
                 f"| {fmt.number(p['tv_u_window'])} | {_mm(ideal['rmse_m'] if ideal else None)}"
-                f" | {fmt.number(row['ratio_to_ideal'])} |")
+                f" | {fmt.number(row['ratio_to_ideal'])} "
+                f"| {_pct(row.get('success_rate_vs_ideal'))} |")
         lines.append("")
+    lines += [f"Success vs ideal: the run completes, keeps min h >= 0, and its RMSE is at most "
+              f"{SUCCESS_RATIO_TO_IDEAL:g} x the ideal's on the same seed (at the ideal's margin "
+              "of the same violation level); fixed before the sweep was read.", ""]
     return "\n".join(lines)
 
 
