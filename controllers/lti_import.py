@@ -106,13 +106,14 @@ def spec_from_matrices(
     input_params: Mapping[str, Mapping[str, float]] | None = None,
     units_in: Sequence[str] | None = None, units_out: Sequence[str] | None = None,
     method: str = DEFAULT_METHOD, require_discrete: bool = False, dt: float = CONTROL_PERIOD_S,
-    ts_name: str = "dt",
+    ts_name: str = "dt", regime: str | None = None,
 ) -> LTISpec:
     """The checked spec of matrices ``mats`` with sample time ``ts`` [s] (0: continuous).
 
     Every import goes through here. ``ts`` None means "not given" (continuous, as MATLAB's
     ``Ts = 0``); ``ts_name`` is how the caller's format calls it (``dt``, ``Ts``). Errors
-    start with ``source`` (the file or object).
+    start with ``source`` (the file or object). ``regime`` is the regime the design is for
+    (``docs/regimes.md``; None: ``"paper"``, as for our own files without one).
 
     Raises
     ------
@@ -140,7 +141,8 @@ def spec_from_matrices(
         feedforward=feedforward,
         input_params={g: dict(v) for g, v in (input_params or {}).items()},
         metadata={"plant_hash": None,
-                  "synthesis": {"imported_from": source, "discretization": how}},
+                  "synthesis": {"imported_from": source, "discretization": how},
+                  **({"regime": regime} if regime else {})},
     )
     try:
         if continuous:
@@ -176,7 +178,7 @@ def from_statespace(
     sys: Any, *, command_level: CommandLevel | str, inputs: Sequence[str],
     name: str | None = None, feedforward: str | None = None,
     input_params: Mapping[str, Mapping[str, float]] | None = None,
-    method: str = DEFAULT_METHOD, require_discrete: bool = False,
+    method: str = DEFAULT_METHOD, require_discrete: bool = False, regime: str | None = None,
 ) -> LTISpec:
     """A python-control state space as a checked :class:`LTISpec` at the control period.
 
@@ -198,6 +200,8 @@ def from_statespace(
         How a continuous ``sys`` is discretized at the 1 ms period (:data:`METHODS`).
     require_discrete : bool
         Refuse a continuous ``sys`` instead of discretizing it.
+    regime : str, optional
+        The regime the design is for (``docs/regimes.md``; default ``"paper"``).
 
     Raises
     ------
@@ -217,6 +221,7 @@ def from_statespace(
         mats, _timebase(sys, source), source=source, name=name or str(label),
         command_level=command_level, inputs=inputs, feedforward=feedforward,
         input_params=input_params, method=method, require_discrete=require_discrete,
+        regime=regime,
     )
 
 

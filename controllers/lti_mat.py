@@ -25,6 +25,7 @@ The sidecar ``K.toml`` (next to ``K.mat``; keyword arguments of :func:`load_mat`
     require_discrete = false            # true: refuse a continuous file
     dt = 0.001                          # optional: checked against Ts
     variable = "S"                      # optional: the struct holding A, B, C, D, Ts
+    regime = "paper"                    # optional: the regime it is for (docs/regimes.md)
     [input_params.safety_signal]        # parameters of groups that need them
     activation_m = 0.05
 """
@@ -48,7 +49,7 @@ from testbed.errors import ControllerError
 SIDECAR_KEYS: dict[str, type | tuple[type, ...]] = {
     "name": str, "command_level": str, "inputs": list, "feedforward": str,
     "input_units": list, "output_units": list, "input_params": dict, "discretize": str,
-    "require_discrete": bool, "dt": (int, float), "variable": str,
+    "require_discrete": bool, "dt": (int, float), "variable": str, "regime": str,
 }
 REQUIRED_KEYS = ("command_level", "inputs")
 MATRICES = ("A", "B", "C", "D")
@@ -211,4 +212,5 @@ def load_mat(path: str | Path, *, sidecar: str | Path | None = None, **flags: An
         units_in=meta.get("input_units"), units_out=meta.get("output_units"),
         method=meta.get("discretize", DEFAULT_METHOD),
         require_discrete=bool(meta.get("require_discrete", False)), ts_name="Ts",
+        regime=meta.get("regime"),
     )

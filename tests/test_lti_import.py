@@ -67,6 +67,16 @@ def test_mat_round_trip_is_the_same_controller(tmp_path, mu, reference_run) -> N
     _same_run(simulate(shortened("paper", 0.4), controller, seed=3), reference_run)
 
 
+def test_regime_is_recorded_and_saved(tmp_path, mu) -> None:
+    path = _write_mat(tmp_path, _mu_vars(mu), MU_TOML + 'regime = "paper_soft"\n')
+    spec = load_mat(path)
+    assert spec.metadata["regime"] == "paper_soft"
+    assert load_lti(save_lti(spec, tmp_path / "again")[0]).metadata["regime"] == "paper_soft"
+    plain = tmp_path / "plain.toml"  # an explicit sidecar path, without a regime
+    plain.write_text(MU_TOML)
+    assert "regime" not in load_mat(path, sidecar=plain).metadata
+
+
 def test_mat_struct_and_flags_instead_of_a_sidecar(tmp_path, mu) -> None:
     path = _write_mat(tmp_path, {"S": _mu_vars(mu)}, toml=None)
     spec = load_mat(path, command_level="velocity", inputs=["tracking_error"],
