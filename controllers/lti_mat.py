@@ -103,8 +103,8 @@ def _loadmat(path: Path) -> dict[str, Any]:
 
 def _from_struct(path: Path, data: dict[str, Any], variable: str | None) -> dict[str, Any]:
     """The fields of the struct holding the matrices (the only one, or ``variable``)."""
-    structs = {k: v for k, v in data.items()
-               if isinstance(v, np.ndarray) and v.dtype.names is not None}
+    structs = {k: v for k, v in data.items() if isinstance(v, np.ndarray)
+               and v.dtype.names is not None and not isinstance(v, scipy.io.matlab.MatlabOpaque)}
     if variable is not None:
         if variable not in data:
             raise ControllerError(f"{path}: no variable {variable!r}; the file has "

@@ -206,3 +206,12 @@ def test_static_gain_mat_is_the_velocity_pd(tmp_path) -> None:
     scenario = shortened("paper", 0.3)
     ours, theirs = simulate(scenario, make_controller(str(path)), 1), simulate(scenario, pd, 1)
     np.testing.assert_allclose(ours.log.q, theirs.log.q, rtol=0, atol=1e-12)
+
+
+def test_a_saved_matlab_object_is_refused_with_the_fix(tmp_path, monkeypatch) -> None:
+    """``save K.mat K`` of an ss object: scipy sees an opaque MATLAB object, not matrices."""
+    opaque = scipy.io.matlab.MatlabOpaque(np.zeros(1, dtype=[("s0", "O"), ("arr", "O")]))
+    path = _write_mat(tmp_path, {"x": 1.0})
+    monkeypatch.setattr(scipy.io, "loadmat", lambda *a, **k: {"K": opaque})
+    with pytest.raises(ControllerError, match=r"\['K'\] are MATLAB objects.*ssdata\(K\)"):
+        load_mat(path)
