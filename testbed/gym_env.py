@@ -166,8 +166,9 @@ class Arm3ObstacleEnv(gymnasium.Env[dict[str, Any], Array]):
     scenario : str or Scenario
         A registered name, a ``.json``/``.toml`` scenario file, or a Scenario (default
         ``"paper"``).
-    level : {"velocity", "torque"}
-        What the action drives: the velocity servos [rad/s] or the torque motors [N m].
+    level : {"velocity", "torque"}, optional
+        What the action drives: the velocity servos [rad/s] or the torque motors [N m];
+        default the scenario's ``actuation.level``.
     render_mode : {"rgb_array"}, optional
         Offscreen frames from :meth:`render`.
     render_size : tuple of 2 int
@@ -177,7 +178,7 @@ class Arm3ObstacleEnv(gymnasium.Env[dict[str, Any], Array]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": round(1 / CONTROL_PERIOD_S)}
 
-    def __init__(self, scenario: str | Scenario = "paper", level: str = "velocity",
+    def __init__(self, scenario: str | Scenario = "paper", level: str | None = None,
                  render_mode: str | None = None,
                  render_size: tuple[int, int] = (640, 480)) -> None:
         if isinstance(scenario, str):
@@ -185,6 +186,7 @@ class Arm3ObstacleEnv(gymnasium.Env[dict[str, Any], Array]):
         elif not isinstance(scenario, Scenario):
             raise ScenarioError(f"scenario must be a name, a file or a Scenario, got "
                                 f"{type(scenario).__name__}")
+        level = scenario.actuation.level if level is None else level
         if level not in ACTUATOR_GROUP:
             raise ControllerError(f"unknown level {level!r}; valid: {', '.join(ACTUATOR_GROUP)}")
         if render_mode not in (None, *self.metadata["render_modes"]):
