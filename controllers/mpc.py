@@ -47,6 +47,7 @@ from controllers.mpc_model import (
     start_state,
     step_terms,
 )
+from controllers.mpc_store import checked_model
 from controllers.mpc_unconstrained import unconstrained_plans
 from testbed.arm.types import Array
 from testbed.errors import ControllerError
@@ -126,7 +127,9 @@ class MPC(Controller):
         if task_scale is not None and not (len(task_scale) == 3 and min(task_scale) > 0):
             raise ControllerError(f"task_scale must be 3 positive numbers, got {task_scale!r}")
         self.name = name
-        self.task_scale = None if task_scale is None else tuple(float(v) for v in task_scale)
+        self.task_scale: tuple[float, float, float] | None = None
+        if task_scale is not None:
+            self.task_scale = (float(task_scale[0]), float(task_scale[1]), float(task_scale[2]))
         self._model = model
         self.n_p, self.n_c = horizon, control_horizon
         self.weights = (float(q_weight), float(r_weight), float(s_weight))
@@ -135,10 +138,9 @@ class MPC(Controller):
         self.stats: dict[str, Any] = {}
         self._ctx: ControllerContext | None = None
 
-    # ---- construction -------------------------------------------------------------------
     def reset(self, context: ControllerContext) -> None:
         """Build the prediction, the cost, both QPs and the padded reference."""
-        abc = self._checked_model(context.dt)
+        abc = checked_model(self._model, context.dt)
         self._ctx, n_p, n = context, self.n_p, 3 * self.n_c
         self.design = d = design(abc, context, n_p, self.n_c, self.weights,
                                  self.torque_fraction, self.distance_margin,
@@ -160,23 +162,12 @@ class MPC(Controller):
         self._z = np.zeros(n_in)
         self._zs = np.zeros(n_in + 1)
         self._x_s, self._u_prev = np.zeros((1, 3)), np.zeros((1, 3))
-        self.last: dict[str, Array] = {}
+        self.last: dict[str, Any] = {}
         self._scale = np.ones(n_p)
         self.stats = {
             "steps": 0, "solved": 0, "unconstrained": 0, "not_solved": 0, "hard_status": {},
             "hard_pri_res_max": 0.0, "soft_fallback": 0, "shift_fallback": 0,
             "violation_max_m": 0.0, "iterations_total": 0, "iterations_mean": 0.0}
-
-    def _checked_model(self, dt: float) -> tuple[Array, Array, Array]:
-        sys = self._model
-        a, b, c = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C))
-        if a.shape != (6, 6) or b.shape != (6, 3) or c.shape != (3, 6):
-            raise ControllerError(f"MPC needs a (6, 6, 3) model, got A{a.shape} B{b.shape}")
-        if sys.dt is None or not np.isclose(float(sys.dt), dt):
-            raise ControllerError(f"model dt {sys.dt} != control period {dt} s")
-        if not np.allclose(c, np.hstack([np.zeros((3, 3)), np.eye(3)])):
-            raise ControllerError("MPC needs x = [x_s; q], C = [0 I] (the identified outer loop)")
-        return a, b, c
 
     def _build_qps(self) -> None:
         """The hard QP and the soft one (one slack on every obstacle row)."""
@@ -239,11 +230,7 @@ class MPC(Controller):
         res.z[:] = self._z
 
     def accept_unconstrained(self, plan: Array) -> Array:
-        """The plan of a step whose unconstrained optimum is feasible (the exact QP solution).
-
-        No solver runs; every multiplier is zero, so the duals for the next warm start are.
-        Counted in ``stats["unconstrained"]`` (and in ``solved``).
-        """
+        """The plan of a step whose unconstrained optimum is feasible (no solver, zero duals)."""
         self.stats["steps"] += 1
         self.stats["solved"] += 1
         self.stats["unconstrained"] += 1

@@ -11,6 +11,7 @@ from pathlib import Path
 import control
 import numpy as np
 
+from testbed.arm.types import Array
 from testbed.errors import ControllerError
 
 #: File name of the stored prediction model, beside the synthesized controllers.
@@ -55,3 +56,22 @@ def load_prediction_model(path: str | Path) -> control.StateSpace:
     if not all(np.all(np.isfinite(m)) for m in (a, b, c, d)) or not dt > 0:
         raise ControllerError(f"{path}: the model must be finite with dt > 0, got dt = {dt}")
     return control.ss(a, b, c, d, dt)
+
+
+def checked_model(sys: control.StateSpace, dt: float) -> tuple[Array, Array, Array]:
+    """(A, B, C) of an outer-loop model the MPC can predict with at control period ``dt`` [s].
+
+    Raises
+    ------
+    ControllerError
+        Not x = [x_s (3); q (3)] with C = [0 I], or another sample time.
+
+    """
+    a, b, c = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C))
+    if a.shape != (6, 6) or b.shape != (6, 3) or c.shape != (3, 6):
+        raise ControllerError(f"MPC needs a (6, 6, 3) model, got A{a.shape} B{b.shape}")
+    if sys.dt is None or not np.isclose(float(sys.dt), dt):
+        raise ControllerError(f"model dt {sys.dt} != control period {dt} s")
+    if not np.allclose(c, np.hstack([np.zeros((3, 3)), np.eye(3)])):
+        raise ControllerError("MPC needs x = [x_s; q], C = [0 I] (the identified outer loop)")
+    return a, b, c

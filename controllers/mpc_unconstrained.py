@@ -16,7 +16,7 @@ from controllers.mpc_model import Design, StepTerms
 from testbed.arm.types import Array
 
 
-def unconstrained_plans(d: Design, terms: StepTerms) -> tuple[Array, Array]:
+def unconstrained_plans(d: Design, terms: StepTerms) -> tuple[Array, np.ndarray]:
     """U* = -H^-1 g of every run, and whether it satisfies all of that run's rows.
 
     Parameters
@@ -35,7 +35,7 @@ def unconstrained_plans(d: Design, terms: StepTerms) -> tuple[Array, Array]:
 
     """
     hess = d.hess if terms.hess is None else terms.hess
-    plans = -np.linalg.solve(hess, terms.g.T).T
+    plans: Array = np.asarray(-np.linalg.solve(hess, terms.g.T).T, dtype=np.float64)
     n = 3 * d.n_c
     inputs = plans @ d.cmat.T  # deviation rows (n), then the box of u_1..u_{Nc-1}
     feasible = np.all((inputs[:, :n] >= terms.lower_dev) & (inputs[:, :n] <= terms.upper_dev),

@@ -16,7 +16,6 @@ from testbed.arm.reference import sample_trajectory
 from testbed.scenarios import SCENARIOS, ObstacleSpec
 from testbed.study.compare import (
     degradation_pct,
-    mc_stats,
     monte_carlo,
     run_study,
     safety_induced_rmse,
@@ -25,6 +24,7 @@ from testbed.study.compare import (
     uncertainty_free,
 )
 from testbed.study.ledger import build_ledger
+from testbed.study.mc_stats import mc_stats
 
 VERDICTS = {"holds", "does not hold", "not comparable"}
 

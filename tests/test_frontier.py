@@ -131,3 +131,18 @@ def test_success_is_judged_against_the_ideal_on_the_same_seed() -> None:
     assert success_rate_vs_ideal(point, ideal, 0.0, ratio=2.0) == pytest.approx(0.5)
     no_runs = Point(0.02, 4, 0, 0, 0.0, None, None, None, None)
     assert success_rate_vs_ideal(no_runs, ideal, 0.0) is None
+
+
+def test_a_stored_frontier_is_read_back_only_for_its_own_scenario(frontier, scenario,
+                                                                  tmp_path) -> None:
+    from testbed.errors import TestbedError
+    from testbed.study.frontier_files import read_frontier
+
+    written = write_frontier(frontier, tmp_path)
+    back = read_frontier(tmp_path, scenario)
+    assert back["matched_zero"][0]["controller"] == written["matched_zero"][0]["controller"]
+    with pytest.raises(TestbedError, match="swept on scenario"):
+        read_frontier(tmp_path, shortened("paper", 1.0))
+    (tmp_path / "frontier.json").write_text("[1, 2]")
+    with pytest.raises(TestbedError, match="not a frontier.json"):
+        read_frontier(tmp_path)

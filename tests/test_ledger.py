@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from testbed.study import fmt
-from testbed.study.compare import mc_stats
 from testbed.study.ledger import build_ledger, render_markdown
+from testbed.study.mc_stats import mc_stats
 
 H, NO, NC = fmt.HOLDS, fmt.DOES_NOT_HOLD, fmt.NOT_COMPARABLE
 CONTROLLERS = ["ctc", "mpc", "hinf", "mu", "mu_cbf", "dsa_mu", "dsa_mu_literal"]
@@ -127,6 +127,40 @@ BASE: dict[str, Any] = {
     "table_v": {n: _table_v(n) for n in CONTROLLERS},
     "wall_s": {"total_s": 1.0},
 }
+
+
+def _matched_row(name: str, knob: str, margin: float | None, rmse: float | None,
+                 min_h: tuple[float, ...] = (0.004, 0.002), success: float = 0.9
+                 ) -> dict[str, Any]:
+    """A matched-safety row (``frontier_dict``'s ``matched_zero``), 200 runs, no violation."""
+    ideal = {"margin_m": 0.0145, "rmse_m": 0.01291, "window_rmse_m": 0.027,
+             "violation_rate": 0.0, "min_h_q001_m": 0.0}
+    if margin is None:
+        return {"controller": name, "knob": knob, "point": None, "ideal": ideal,
+                "ratio_to_ideal": None, "success_rate_vs_ideal": None}
+    point = {"margin_m": margin, "runs": 200, "failed": 0, "violated": 0, "rmse_m": rmse,
+             "window_rmse_m": None, "max_error_m": None, "min_h_q001_m": min(min_h),
+             "tv_u_window": None, "min_h_runs": list(min_h), "rmse_runs": [], "violation_rate": 0.0}
+    return {"controller": name, "knob": knob, "point": point, "ideal": ideal,
+            "ratio_to_ideal": rmse / 0.01291, "success_rate_vs_ideal": success}
+
+
+#: The 200-run matched-safety sweep on `paper` (docs/comparison.md), mpc_task never safe.
+MATCHED_ROWS = [
+    ("dsa_mu", "h_act", 0.03, 0.02159, 0.62), ("dsa_mu_task", "h_act", 0.02, 0.01411, 0.97),
+    ("mu_cbf", "d_m", 0.015, 0.02455, 0.20), ("mu_cbf_aw", "d_m", 0.015, 0.01831, 0.55),
+    ("mpc", "d_m", 0.015, 0.02047, 0.40), ("mpc_task", "d_m", None, None, 0.0),
+    ("mu_proj", "m", 0.015, 0.01311, 0.99), ("pd_repulsive", "h_act", 0.03, 0.01273, 0.99)]
+BASE["matched"] = {
+    "runs": 200, "ideal_smallest_safe_margin_m": 0.0145, "success_ratio_to_ideal": 1.5,
+    "matched_zero": [_matched_row(n, k, m, e, success=f) for n, k, m, e, f in MATCHED_ROWS]}
+#: Noise-free obstacle-window commands: TV(u), largest step [rad/s], knob [m].
+SMOOTH = {"mu": (0.50, 0.010, None), "mu_cbf": (1.20, 0.080, 0.015),
+          "mu_cbf_aw": (0.90, 0.060, 0.015), "dsa_mu": (0.60, 0.012, 0.03),
+          "dsa_mu_task": (0.95, 0.020, 0.02)}
+BASE["smoothness"] = {"scenario": "paper_quick/noise-free", "seed": 0, "rows": {
+    n: {"tv_u_window": tv, "du_max_window": du, "margin_m": m, "min_h_m": 0.003,
+        "rmse_m": 0.01} for n, (tv, du, m) in SMOOTH.items()}}
 #: Delete the key (an edit's value).
 DELETE = object()
 #: 4 of DSA-mu's 1000 Monte Carlo runs failed (3 raised, 1 diverged), none violated.
@@ -181,7 +215,7 @@ def rob(name: str, key: str, value: Any) -> tuple[tuple[str, ...], Any]:
 
 def test_the_real_comparison_gives_every_claim_a_verdict_and_no_fixed_sentence() -> None:
     ledger = build_ledger(BASE)
-    assert len(ledger) == 27 and {e["verdict"] for e in ledger} <= {H, NO, NC}
+    assert len(ledger) == 44 and {e["verdict"] for e in ledger} <= {H, NO, NC}
     text = " ".join(e["reason"] for e in ledger)
     for fixed in ("dominated by the safety detour", "3 cm inside", "3 mm band",
                   "stiff velocity servo", "bound holds", "linear part only", "READING",
@@ -555,19 +589,102 @@ def test_success_rate(changes, verdict, reason, ours) -> None:
     assert check(changes, "success rate 98.9 %", verdict, reason)["ours"] == ours
 
 
+def sm(name: str, key: str, value: Any) -> tuple[tuple[str, ...], Any]:
+    """An edit of one noise-free smoothness number."""
+    return ("smoothness", "rows", name, key), value
+
+
 @pytest.mark.parametrize(("changes", "claim", "verdict", "reason"), [
-    pytest.param([], "DSA-mu commands are smoother", H, "", id="smoother real"),
-    pytest.param([s("dsa_mu", "du_max", 0.05)], "DSA-mu commands are smoother", NO, "",
-                 id="larger step"),
-    pytest.param([], "the cascaded CBF-QP filter", NO,
-                 "TV(u) x0.89 (bound > 1.1), max step x1.64 (bound > 2)", id="chatter real"),
-    pytest.param([s("mu_cbf", "du_max", 0.05)], "the cascaded CBF-QP filter", H,
-                 "TV(u) x0.89 (bound > 1.1), max step x2.54 (bound > 2)", id="chatter"),
-    pytest.param([s("mu_cbf", "tv_u", None)], "the cascaded CBF-QP filter", NC,
-                 "no single-run tv_u for mu_cbf", id="None"),
+    pytest.param([], "DSA-mu commands are smoother than mu-CBF's (no chattering) [dsa_mu vs", H,
+                 "dsa_mu at knob 30.00 mm, mu_cbf at knob 15.00 mm", id="smoother real"),
+    pytest.param([], "DSA-mu commands are smoother than mu-CBF's (no chattering) [dsa_mu_task",
+                 NO, "dsa_mu_task at knob 20.00 mm, mu_cbf_aw at knob 15.00 mm",
+                 id="strongest pair: larger TV"),
+    pytest.param([sm("dsa_mu", "du_max_window", 0.09)], "DSA-mu commands are smoother than "
+                 "mu-CBF's (no chattering) [dsa_mu vs", NO,
+                 "dsa_mu at knob 30.00 mm, mu_cbf at knob 15.00 mm", id="larger step"),
+    pytest.param([], "the cascaded CBF-QP filter adds steep corrections / chatter [mu_cbf]", H,
+                 "TV(u) x2.40 (bound > 1.1), max step x8.00 (bound > 2); mu_cbf at knob "
+                 "15.00 mm", id="chatter real"),
+    pytest.param([sm("mu_cbf_aw", "tv_u_window", 0.52), sm("mu_cbf_aw", "du_max_window", 0.015)],
+                 "the cascaded CBF-QP filter adds steep corrections / chatter [mu_cbf_aw]", NO,
+                 "TV(u) x1.04 (bound > 1.1), max step x1.50 (bound > 2); mu_cbf_aw at knob "
+                 "15.00 mm", id="no chatter"),
+    pytest.param([sm("mu_cbf", "tv_u_window", None)], "the cascaded CBF-QP filter adds steep "
+                 "corrections / chatter [mu_cbf]", NC,
+                 "the noise-free run of mu_cbf has no obstacle window", id="no window"),
+    pytest.param([(("smoothness",), DELETE)], "the cascaded CBF-QP filter adds steep "
+                 "corrections / chatter [mu_cbf]", NC, "mu, mu_cbf not in this study",
+                 id="no smoothness runs"),
 ])
 def test_command_smoothness(changes, claim, verdict, reason) -> None:
     check(changes, claim, verdict, reason)
+
+
+def _mz(name: str, value: Any) -> tuple[tuple[str, ...], Any]:
+    """Replace controller ``name``'s matched-safety row."""
+    index = [row[0] for row in MATCHED_ROWS].index(name)
+    return ("matched", "matched_zero", index), value
+
+
+IDEAL = "the belief-aware ideal with no violation: 12.91 mm at margin 14.50 mm"
+RED = "DSA-mu reduces RMSE vs cascaded mu-CBF by 35.5 % ["
+
+
+@pytest.mark.parametrize(("changes", "claim", "verdict", "reason", "ours"), [
+    pytest.param([], RED + "dsa_mu_task", H, "a reduction of at least 35.5 %: yes; " + IDEAL,
+                 "42.5 % (dsa_mu_task 14.11 mm at h_act = 20.00 mm vs mu_cbf 24.55 mm at d_m = "
+                 "15.00 mm; zero violations in 200 runs each)", id="strongest vs paper cascade"),
+    pytest.param([], RED + "dsa_mu_task, the strongest DSA-mu, vs mu_cbf_aw", NO,
+                 "a reduction of at least 35.5 %: no; " + IDEAL,
+                 "22.9 % (dsa_mu_task 14.11 mm at h_act = 20.00 mm vs mu_cbf_aw 18.31 mm at d_m = "
+                 "15.00 mm; zero violations in 200 runs each)", id="strongest vs strongest"),
+    pytest.param([], RED + "dsa_mu, the paper's DSA-mu (our reading), vs mu_cbf_aw", NO,
+                 "a reduction of at least 35.5 %: no; " + IDEAL,
+                 "-17.9 % (dsa_mu 21.59 mm at h_act = 30.00 mm vs mu_cbf_aw 18.31 mm at d_m = "
+                 "15.00 mm; zero violations in 200 runs each)", id="paper reading loses"),
+    pytest.param([_mz("mu_cbf_aw", _matched_row("mu_cbf_aw", "d_m", None, None))],
+                 RED + "dsa_mu_task, the strongest DSA-mu, vs mu_cbf_aw", NC,
+                 "mu_cbf_aw: no knob value of its grid had zero violations in 200 runs", "-",
+                 id="cascade never safe"),
+    pytest.param([(("matched",), DELETE)], RED + "dsa_mu_task", NC,
+                 "dsa_mu_task, mu_cbf not in this study", "-", id="no sweep"),
+])
+def test_rmse_reduction_at_matched_safety(changes, claim, verdict, reason, ours) -> None:
+    assert check(changes, claim, verdict, reason)["ours"] == ours
+
+
+@pytest.mark.parametrize(("changes", "claim", "verdict", "reason", "ours"), [
+    pytest.param([], "DSA-mu has the lowest RMSE of all controllers [dsa_mu_task", NO,
+                 "zero violations in 200 runs each; " + IDEAL,
+                 "dsa_mu_task 14.11 mm, rank 3 of 7; lowest: pd_repulsive 12.73 mm, mu_proj "
+                 "13.11 mm, dsa_mu_task 14.11 mm", id="third"),
+    pytest.param([_mz("pd_repulsive", _matched_row("pd_repulsive", "h_act", 0.03, 0.016)),
+                  _mz("mu_proj", _matched_row("mu_proj", "m", 0.015, 0.015))],
+                 "DSA-mu has the lowest RMSE of all controllers [dsa_mu_task", H,
+                 "zero violations in 200 runs each; " + IDEAL,
+                 "dsa_mu_task 14.11 mm, rank 1 of 7; lowest: dsa_mu_task 14.11 mm, mu_proj "
+                 "15.00 mm, pd_repulsive 16.00 mm", id="first"),
+    pytest.param([], "Table V: DSA-mu RMSE 0.0080 m [dsa_mu_task", NO, IDEAL,
+                 "dsa_mu_task 14.11 mm at h_act = 20.00 mm (zero violations in 200 runs each)",
+                 id="table v value"),
+    pytest.param([], "35.2 % lower RMSE than the best baseline [dsa_mu_task", NO,
+                 "baselines at zero violations: mpc, mu_cbf, mu_cbf_aw",
+                 "22.9 % vs mu_cbf_aw 18.31 mm at d_m = 15.00 mm (zero violations in 200 runs "
+                 "each)", id="best baseline"),
+    pytest.param([], "min clearance 8.0 cm [dsa_mu_task", NO,
+                 "clearance = h + d_s, d_s = 5.0 cm here",
+                 "min +5.20 cm over 2 runs at h_act = 20.00 mm", id="clearance"),
+    pytest.param([], "success rate 98.9 %, the highest [dsa_mu_task", NO,
+                 "value 97.0 % vs 98.9 %: holds; highest (mu_proj): does not hold; success: "
+                 "completed, min h >= 0, RMSE <= 1.5 x the ideal's on the same seed",
+                 "97.0 % of 200 runs; highest: mu_proj 99.0 %", id="success"),
+    pytest.param([], "a static repulsive law (pd_repulsive) tracks better", H, IDEAL,
+                 "pd_repulsive 12.73 mm at h_act = 30.00 mm vs dsa_mu 21.59 mm at h_act = 30.00 mm "
+                 "(zero violations in 200 runs each)", id="static law"),
+])
+def test_claims_at_matched_safety(changes, claim, verdict, reason, ours) -> None:
+    assert check(changes, claim, verdict, reason)["ours"] == ours
 
 
 def _mc_row(rmse: float | None, **kw: Any) -> dict[str, Any]:

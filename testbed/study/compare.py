@@ -30,7 +30,7 @@ import dataclasses
 import functools
 import json
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,14 +38,16 @@ import numpy as np
 
 from testbed.scenarios import Scenario, Uncertainty
 from testbed.study.fmt import jsonable
+from testbed.study.mc_stats import mc_stats
+from testbed.study.smoothness import matched_margins, smoothness
 
 #: The controllers of Sec. V (CTC, MPC, H-inf, mu, cascaded mu-CBF, DSA-mu) and our ablation.
 PAPER_CONTROLLERS: tuple[str, ...] = ("ctc", "mpc", "hinf", "mu", "mu_cbf", "dsa_mu",
                                       "dsa_mu_literal")
 #: Success threshold: RMSE < FACTOR * RMSE_safe + settle_band (module docstring).
 SUCCESS_FACTOR = 2.0
-#: Factors of the sensitivity table of the success rate.
-SENSITIVITY_FACTORS: tuple[float, ...] = (1.5, 2.0, 3.0, 4.0)
+#: The controllers of the noise-free smoothness runs (Fig. 9 claims), those that can be built.
+SMOOTHNESS_CONTROLLERS: tuple[str, ...] = ("mu", "mu_cbf", "mu_cbf_aw", "dsa_mu", "dsa_mu_task")
 #: Seeds of the single-run timing (per-call controller wall time).
 DEFAULT_TIMING_SEEDS: tuple[int, ...] = (0, 1, 2)
 #: Controllers with a stored mu analysis (``controllers/synthesized/NAME.plant.npz``).
@@ -157,70 +159,12 @@ def monte_carlo(scenario: Scenario, controllers: Sequence[str], runs: int, out: 
     return read_results(out).to_pylist()
 
 
-def mc_stats(rows: Sequence[dict[str, Any]], threshold: float,
-             safe_rmse: float, band: float) -> dict[str, Any]:
-    """Table V statistics of one controller's Monte Carlo rows.
+def _single_runs(scenario: Scenario, controllers: Sequence[str], seed: int,
+                 timing_seeds: Sequence[int]) -> tuple[dict[str, Any], ...]:
+    """Per controller: the seeded run with its degradation, its uncertainty-free twin, timing.
 
-    A run *failed* when its row has a ``failure`` or ``diverged``; ``failed`` counts them
-    (``diverged`` the diverged among them) and ``completed`` the others. Failed runs stay in
-    the denominator of every rate (collision, safety violation, success) and add no metric:
-    the counts ``collisions`` and ``safety_violations`` and the RMSE, clearance and min h
-    statistics are over the completed runs. No rows: every rate and statistic is None.
+    The per-call timing is pooled over ``timing_seeds``.
     """
-    done = [r for r in rows if r.get("failure") is None and not r.get("diverged")]
-
-    def col(key: str) -> np.ndarray:
-        return np.array([r[key] for r in done if r.get(key) is not None], dtype=float)
-
-    def ok(r: dict[str, Any], thr: float, strict_safety: bool) -> bool:
-        fine = (r.get("failure") is None and not r.get("diverged") and r.get("rmse_m") is not None
-                and not r.get("collision") and r["rmse_m"] < thr)
-        return bool(fine and (not strict_safety or not r.get("safety_violation")))
-
-    def stat(f: Callable[[np.ndarray], Any], values: np.ndarray, least: int = 1) -> Any:
-        return float(f(values)) if values.size >= least else None
-
-    def rate(count: float) -> float | None:
-        return float(count) / n if n else None
-
-    n = len(rows)
-    collisions = sum(bool(r.get("collision")) for r in done)
-    violations = sum(bool(r.get("safety_violation")) for r in done)
-    rmse, clear, min_h = col("rmse_m"), col("min_clearance_m"), col("min_h_m")
-    return {
-        "runs": n, "completed": len(done), "failed": n - len(done),
-        "diverged": sum(bool(r.get("diverged")) for r in rows),
-        "collisions": collisions, "safety_violations": violations,
-        "collision_rate": rate(collisions), "safety_violation_rate": rate(violations),
-        "rmse_mean_m": stat(np.mean, rmse),
-        "rmse_std_m": stat(lambda v: np.std(v, ddof=1), rmse, 2),
-        "rmse_p2_5_m": stat(lambda v: np.percentile(v, 2.5), rmse),
-        "rmse_p97_5_m": stat(lambda v: np.percentile(v, 97.5), rmse),
-        "min_clearance_min_m": stat(np.min, clear), "min_clearance_mean_m": stat(np.mean, clear),
-        "min_h_min_m": stat(np.min, min_h), "min_h_mean_m": stat(np.mean, min_h),
-        "tv_u_mean": stat(np.mean, col("tv_u")),
-        "campaign_cpu_ms_mean": stat(np.mean, col("cpu_ms_mean")),
-        "success_rate": rate(sum(ok(r, threshold, True) for r in rows)),
-        "success_rate_no_collision": rate(sum(ok(r, threshold, False) for r in rows)),
-        "success_sensitivity": {
-            f"{f:g}": rate(sum(ok(r, f * safe_rmse + band, True) for r in rows))
-            for f in SENSITIVITY_FACTORS},
-    }
-
-
-def run_study(scenario: Scenario, controllers: Sequence[str], out: str | Path, *,
-              runs: int = 100, seed: int = 0, timing_seeds: Sequence[int] = DEFAULT_TIMING_SEEDS,
-              workers: int | None = None, progress: bool = False) -> dict[str, Any]:
-    """Run the whole study, write ``out/comparison.json`` and ``out/comparison.md``."""
-    from controllers.registry import make_controller
-    from testbed.study.ledger import build_ledger, render_markdown
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    for name in controllers:
-        make_controller(name)  # unknown names fail before anything runs
-    wall: dict[str, float] = {}
-    t0 = time.perf_counter()
     free = uncertainty_free(scenario)
     single, free_rows, cpu = {}, {}, {}
     for name in controllers:
@@ -233,6 +177,55 @@ def run_study(scenario: Scenario, controllers: Sequence[str], out: str | Path, *
         free_row.pop("cpu_s")
         free_rows[name] = free_row
         row["degradation_pct"] = degradation_pct(row["rmse_m"], free_row["rmse_m"])
+    return single, free_rows, cpu
+
+
+def _definitions(scenario: Scenario, safe_rmse: float, threshold: float) -> dict[str, Any]:
+    """The study's definitions as written into ``comparison.json`` (lengths in m)."""
+    return {
+        "uncertainty_free": "same scenario and seed, uncertainty mode none",
+        "degradation_pct": "100 (RMSE - RMSE_uncertainty_free) / RMSE_uncertainty_free, "
+                           "signed: an RMSE increase is positive",
+        "safety_induced_rmse_m": safe_rmse,
+        "success_threshold_m": threshold,
+        "success_rule": f"no failure, no divergence, no collision, min h >= 0, RMSE < "
+                        f"{SUCCESS_FACTOR:g} x safety-induced RMSE + settle band "
+                        f"({scenario.settle_band_m} m)",
+    }
+
+
+def _buildable(name: str) -> bool:
+    from controllers.registry import make_controller
+    from testbed.errors import ControllerError
+
+    try:
+        make_controller(name)
+    except ControllerError:
+        return False
+    return True
+
+
+def run_study(scenario: Scenario, controllers: Sequence[str], out: str | Path, *,
+              runs: int = 100, seed: int = 0, timing_seeds: Sequence[int] = DEFAULT_TIMING_SEEDS,
+              workers: int | None = None, progress: bool = False,
+              frontier: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Run the whole study, write ``out/comparison.json`` and ``out/comparison.md``.
+
+    ``frontier`` is the data of a matched-safety sweep on the same scenario
+    (:func:`testbed.study.frontier_files.frontier_dict`); the ledger's claims at matched safety
+    read it (without it they are "not comparable"), and the noise-free smoothness runs put each
+    design at its matched knob value (:mod:`testbed.study.smoothness`).
+    """
+    from controllers.registry import make_controller
+    from testbed.study.ledger import build_ledger, render_markdown
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in controllers:
+        make_controller(name)  # unknown names fail before anything runs
+    wall: dict[str, float] = {}
+    t0 = time.perf_counter()
+    single, free_rows, cpu = _single_runs(scenario, controllers, seed, timing_seeds)
     wall["single_runs_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     rob = {name: robustness(name) for name in controllers}
@@ -245,23 +238,21 @@ def run_study(scenario: Scenario, controllers: Sequence[str], out: str | Path, *
     wall["monte_carlo_s"] = time.perf_counter() - t2
     table_v = {name: mc_stats([r for r in rows if r["controller"] == name], threshold,
                               safe_rmse, scenario.settle_band_m) for name in controllers}
+    t3 = time.perf_counter()
+    quiet = smoothness(scenario, [n for n in SMOOTHNESS_CONTROLLERS if _buildable(n)],
+                       matched_margins(frontier), seed=seed)
+    wall["smoothness_s"] = time.perf_counter() - t3
     wall["total_s"] = time.perf_counter() - t0
     result: dict[str, Any] = {
         "scenario": scenario.to_dict(), "seed": seed, "runs": runs,
         "controllers": list(controllers), "timing_seeds": list(timing_seeds),
-        "definitions": {
-            "uncertainty_free": "same scenario and seed, uncertainty mode none",
-            "degradation_pct": "100 (RMSE - RMSE_uncertainty_free) / RMSE_uncertainty_free, "
-                               "signed: an RMSE increase is positive",
-            "safety_induced_rmse_m": safe_rmse,
-            "success_threshold_m": threshold,
-            "success_rule": f"no failure, no divergence, no collision, min h >= 0, RMSE < "
-                            f"{SUCCESS_FACTOR:g} x safety-induced RMSE + settle band "
-                            f"({scenario.settle_band_m} m)",
-        },
+        "definitions": _definitions(scenario, safe_rmse, threshold),
         "single": single, "uncertainty_free": free_rows, "robustness": rob,
         "cpu_single_run": cpu, "table_v": table_v, "wall_s": wall,
+        "smoothness": quiet,
     }
+    if frontier is not None:
+        result["matched"] = dict(frontier)
     result["ledger"] = build_ledger(result)
     text = json.dumps(result, indent=1, default=functools.partial(jsonable, strict=True))
     (out / "comparison.json").write_text(text + "\n")

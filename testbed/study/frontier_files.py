@@ -17,6 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from testbed.errors import TestbedError  # noqa: E402
 from testbed.study import fmt  # noqa: E402
 from testbed.study.frontier import (  # noqa: E402
     LOW_VIOLATION_RATE,
@@ -45,6 +46,7 @@ def frontier_dict(frontier: Frontier) -> dict[str, Any]:
         "ideal": frontier.ideal.table(),
         "ideal_smallest_safe_margin_m": frontier.ideal.smallest_safe_margin(),
         "matched_zero": rows(0.0), "matched_low": rows(LOW_VIOLATION_RATE),
+        "success_ratio_to_ideal": SUCCESS_RATIO_TO_IDEAL,
         "provenance": frontier.provenance,
         "code_versions": sorted({(p.get("code") or {}).get("source_sha256", "unknown")
                                  for p in frontier.provenance.values()}),
@@ -131,4 +133,28 @@ def write_frontier(frontier: Frontier, out: str | Path) -> dict[str, Any]:
     (out / FRONTIER_JSON).write_text(json.dumps(data, indent=2, default=fmt.jsonable) + "\n")
     (out / FRONTIER_MD).write_text(markdown(data) + "\n")
     figure(data, out / FRONTIER_PNG)
+    return data
+
+
+def read_frontier(out: str | Path, scenario: Any | None = None) -> dict[str, Any]:
+    """The data of a stored sweep (``OUT/frontier.json``), checked against ``scenario``.
+
+    Raises
+    ------
+    TestbedError
+        The file is missing or not a frontier, or it was swept on another scenario.
+
+    """
+    path = Path(out) / FRONTIER_JSON
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise TestbedError(f"{path}: not a readable frontier ({exc}); run `python -m testbed "
+                           "frontier --out DIR` first") from None
+    if not isinstance(data, dict) or "matched_zero" not in data:
+        raise TestbedError(f"{path}: not a frontier.json (no matched_zero table)")
+    if scenario is not None and data["scenario"] != json.loads(
+            json.dumps(scenario.to_dict(), default=fmt.jsonable)):
+        raise TestbedError(f"{path}: swept on scenario {data['scenario'].get('name')!r}, not on "
+                           f"this comparison's {scenario.name!r} (resolved settings differ)")
     return data

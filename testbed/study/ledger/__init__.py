@@ -12,15 +12,18 @@ the metric cannot break. A reason states only what the comparison measured, or i
 Monte Carlo line says how many runs count and how many failed.
 
 The claims live by subject in :mod:`~testbed.study.ledger.safety` (Tables II, III),
-:mod:`~testbed.study.ledger.tracking` (Table IV, Fig. 9) and
-:mod:`~testbed.study.ledger.monte_carlo` (Table V); :data:`CLAIMS` lists them in the ledger's
-order. :func:`render_markdown` writes ``comparison.md``; the paper's numbers are in
+:mod:`~testbed.study.ledger.tracking` (Table IV), :mod:`~testbed.study.ledger.monte_carlo`
+(Table V at each design's default knob), :mod:`~testbed.study.ledger.matched` (the 35.5 %, the
+lowest-RMSE and the Table V claims again at matched safety, for both readings of DSA-mu against
+both cascades) and :mod:`~testbed.study.ledger.smoothness` (Fig. 9, noise-free, over the
+obstacle window); :data:`CLAIMS` lists them in the ledger's order. :func:`render_markdown`
+writes ``comparison.md``; the paper's numbers are in
 :mod:`testbed.study.paper`.
 """
 
 from __future__ import annotations
 
-from testbed.study.ledger import monte_carlo, safety, tracking
+from testbed.study.ledger import matched, monte_carlo, safety, smoothness, tracking
 from testbed.study.ledger.judge import Claims, Comparison, Entry
 from testbed.study.ledger.markdown import render_markdown
 from testbed.study.paper import (
@@ -62,8 +65,15 @@ CLAIMS: tuple[Claims, ...] = (
     monte_carlo.cpu_time,
     monte_carlo.shortest_cpu_time,
     monte_carlo.success_rate,
-    tracking.smoother_than_cbf,
-    tracking.cbf_chatter,
+    matched.rmse_reduction,
+    matched.lowest_rmse,
+    matched.table_v_rmse,
+    matched.rmse_vs_best_baseline,
+    matched.min_clearance,
+    matched.success_rate,
+    matched.static_law_matches,
+    smoothness.smoother_than_cbf,
+    smoothness.cbf_chatter,
 )
 
 

@@ -100,6 +100,29 @@ def _paper_table_v(r: Comparison) -> list[str]:
                     for n in names]
 
 
+def _matched(r: Comparison) -> list[str]:
+    """The matched-safety table the ``[at matched safety]`` claims read (if the study has it)."""
+    data = r.get("matched")
+    if data is None:
+        return ["## Matched safety", "", "Not in this comparison (run `frontier`, or "
+                "`compare --frontier DIR`): the claims at matched safety are not comparable.", ""]
+    lines = [f"## Matched safety: each design at its smallest knob value with zero violations "
+             f"in {data['runs']} runs", "",
+             "| controller | knob [mm] | RMSE [mm] | ratio to ideal | success vs ideal [%] |",
+             "|---|---|---|---|---|"]
+    for row in data["matched_zero"]:
+        p = row["point"]
+        if p is None:
+            lines.append(f"| {row['controller']} | none of its grid | | | |")
+            continue
+        lines.append(f"| {row['controller']} | {row['knob']} = {_f(p['margin_m'], 1e3)} "
+                     f"| {_f(p['rmse_m'], 1e3)} | {_f(row['ratio_to_ideal'])} "
+                     f"| {_f(row.get('success_rate_vs_ideal'), 100)} |")
+    margin = data["ideal_smallest_safe_margin_m"]
+    return lines + ["", f"Belief-aware ideal: smallest margin with no violation "
+                    f"{_f(margin, 1e3)} mm on the same seeds.", ""]
+
+
 def _ledger(r: Comparison) -> list[str]:
     """The claims ledger, verdicts in bold."""
     return ["## Claims ledger", "",
@@ -127,7 +150,7 @@ def render_markdown(r: Comparison) -> str:
 
     """
     lines = [*_header(r), *_table_ii(r), "", *_table_iv(r), "", *_table_v(r), "",
-             *_paper_table_v(r), "", *_ledger(r)]
+             *_paper_table_v(r), "", *_matched(r), *_ledger(r)]
     wall = r["wall_s"]
     lines += ["", "Wall time [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in wall.items()), ""]
     return "\n".join(lines)

@@ -1,9 +1,10 @@
-"""Claims on tracking and commands: Table IV (single seeded runs) and Fig. 9 (smoothness).
+"""Claims on tracking: Table IV (single seeded runs).
 
 Numbers come from ``r["single"]``: RMSE and max error [m], settling time [s], degradation [%]
 (signed, against the uncertainty-free run: an RMSE increase is positive, as in
-``r["definitions"]["degradation_pct"]``), total variation of the command TV(u) and its
-largest step [rad/s]. A missing number (a failed run, a None metric) is named, never zero.
+``r["definitions"]["degradation_pct"]``). A missing number (a failed run, a None metric) is
+named, never zero. The smoothness claims (Fig. 9) are in :mod:`~.smoothness`, the claims at
+matched safety in :mod:`~.matched`.
 """
 
 from __future__ import annotations
@@ -155,29 +156,3 @@ def cbf_improves_mu(r: Comparison) -> Measured:
     return (f"{fmt.mm(rm['mu'])} -> {fmt.mm(rm['mu_cbf'])}",
             fmt.holds(rm["mu_cbf"] < rm["mu"]),
             f"min h: mu {fmt.cm(h['mu'])}, mu-CBF {fmt.cm(h['mu_cbf'])}")
-
-
-def _commands(r: Comparison, name: str) -> tuple[float, float]:
-    """TV(u) and the largest command step [rad/s] of ``name``'s single run."""
-    return inputs.single(r, name, "tv_u"), inputs.single(r, name, "du_max")
-
-
-@claim(("dsa_mu", "mu_cbf"), "DSA-mu commands are smoother than mu-CBF's (no chattering)",
-       "Sec. V, Fig. 9", "qualitative")
-def smoother_than_cbf(r: Comparison) -> Measured:
-    """Ordering: DSA-mu's TV(u) and largest command step [rad/s] both below mu-CBF's."""
-    (tv_a, du_a), (tv_b, du_b) = _commands(r, "dsa_mu"), _commands(r, "mu_cbf")
-    return (f"TV(u) {tv_a:.2f} vs {tv_b:.2f} rad/s; max step {du_a:.3f} vs {du_b:.3f} rad/s",
-            fmt.holds(tv_a < tv_b and du_a < du_b), "")
-
-
-@claim(("mu", "mu_cbf"), "the cascaded CBF-QP filter adds steep corrections / chatter",
-       "Sec. V, Fig. 9", "qualitative")
-def cbf_chatter(r: Comparison) -> Measured:
-    """Bound: the filter raises TV(u) [rad/s] by > 10 % or the largest step 2x over mu's."""
-    (tv_a, du_a), (tv_b, du_b) = _commands(r, "mu"), _commands(r, "mu_cbf")
-    tv_x = tv_b / tv_a if tv_a > 0 else float("inf")
-    du_x = du_b / du_a if du_a > 0 else float("inf")
-    return (f"TV(u) mu {tv_a:.2f} -> mu-CBF {tv_b:.2f} rad/s; max step {du_a:.3f} -> "
-            f"{du_b:.3f} rad/s", fmt.holds(tv_x > 1.1 or du_x > 2),
-            f"TV(u) x{tv_x:.2f} (bound > 1.1), max step x{du_x:.2f} (bound > 2)")

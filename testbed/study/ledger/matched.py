@@ -1,0 +1,221 @@
+"""Claims judged at matched safety: every design at the smallest knob value with no violation.
+
+Numbers come from ``r["matched"]``, the data of :func:`testbed.study.frontier_files.frontier_dict`
+(``python -m testbed frontier``): each safety-aware controller at the smallest value of its one
+safety knob with zero violations (min h < 0 at the true obstacle, or a failed run) over the
+same N seeds, its mean RMSE [m], and beside it the belief-aware ideal (the tracker of the
+reference projected onto {h_believed >= m}) at the smallest margin with no violation on those
+seeds. A design with no zero-violation knob value on its grid is named, never dropped.
+
+The paper compares DSA-mu with cascades and MPC whose safety differs; here each claim is
+judged for both realizations of DSA-mu against both cascades, and every line says which:
+
+- ``dsa_mu``: the paper's DSA-mu as we read it (an ablation of the family);
+- ``dsa_mu_task``: the strongest DSA-mu (task-space W_p, certified);
+- ``mu_cbf``: the paper's cascade; ``mu_cbf_aw``: the strongest cascade (anti-windup).
+
+Success is relative to the ideal on the same seed (``success_rate_vs_ideal``, rule in
+:data:`testbed.study.frontier.SUCCESS_RATIO_TO_IDEAL`), fixed before the sweep was read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from testbed.study import fmt
+from testbed.study.ledger.judge import Comparison, Entry, Measured, MissingInput, all_of, judge
+
+#: The two realizations of DSA-mu and of the cascade, with what each row is.
+DSA_ROWS = {"dsa_mu": "the paper's DSA-mu (our reading)",
+            "dsa_mu_task": "the strongest DSA-mu"}
+CASCADES = {"mu_cbf": "the paper's cascade", "mu_cbf_aw": "the strongest cascade"}
+#: The safety-aware baselines of the paper's families (cascades and MPC, both readings).
+BASELINES = ("mu_cbf", "mu_cbf_aw", "mpc", "mpc_task")
+SOURCE = "at matched safety"
+
+
+def _rows(r: Comparison) -> dict[str, Mapping[str, Any]]:
+    data = r.get("matched")
+    if data is None:
+        raise MissingInput("no matched-safety sweep in this comparison (`frontier`)")
+    return {row["controller"]: row for row in data["matched_zero"]}
+
+
+def _point(r: Comparison, name: str) -> Mapping[str, Any]:
+    """``name``'s matched point; a design without a zero-violation knob value is named."""
+    row = _rows(r).get(name)
+    if row is None:
+        raise MissingInput(f"{name} not in the matched-safety sweep")
+    if row["point"] is None or row["point"]["rmse_m"] is None:
+        raise MissingInput(f"{name}: no knob value of its grid had zero violations in "
+                           f"{r['matched']['runs']} runs")
+    return row["point"]
+
+
+def _rmse(r: Comparison, name: str) -> float:
+    return float(_point(r, name)["rmse_m"])
+
+
+def _at(r: Comparison, name: str) -> str:
+    """``"dsa_mu_task 14.1 mm at h_act = 20 mm"``."""
+    knob, margin = _rows(r)[name]["knob"], _point(r, name)["margin_m"]
+    return f"{name} {fmt.mm(_rmse(r, name))} at {knob} = {fmt.mm(margin)}"
+
+
+def _ideal(r: Comparison) -> str:
+    data = r["matched"]
+    rows = [row["ideal"] for row in data["matched_zero"]
+            if row["ideal"] is not None and row["point"] is not None
+            and row["point"]["violation_rate"] == 0]
+    margin = data["ideal_smallest_safe_margin_m"]
+    if not rows or margin is None:
+        return "no ideal margin without violations on these seeds"
+    return (f"the belief-aware ideal with no violation: {fmt.mm(rows[0]['rmse_m'])} at margin "
+            f"{fmt.mm(margin)}")
+
+
+def _over(r: Comparison) -> str:
+    return f"zero violations in {r['matched']['runs']} runs each"
+
+
+def _judge(r: Comparison, needs: tuple[str, ...], claim: str, paper: str,
+           measure: Any) -> Entry:
+    names = {"controllers": list(_rows(r)) if r.get("matched") else []}
+    return judge(names, needs, claim, SOURCE, paper, measure)
+
+
+def _reduction(a: float, b: float) -> float:
+    return 100.0 * (b - a) / b
+
+
+def rmse_reduction(r: Comparison) -> list[Entry]:
+    """Value: each DSA-mu's RMSE [%] below each cascade's, both at zero violations."""
+    out = []
+    for dsa, what in DSA_ROWS.items():
+        for cascade, which in CASCADES.items():
+            def measure(dsa: str = dsa, cascade: str = cascade) -> Measured:
+                red = _reduction(_rmse(r, dsa), _rmse(r, cascade))
+                return (f"{red:.1f} % ({_at(r, dsa)} vs {_at(r, cascade)}; {_over(r)})",
+                        fmt.value_holds(red, 35.5),
+                        f"a reduction of at least 35.5 %: {'yes' if red >= 35.5 else 'no'}; "
+                        + _ideal(r))
+            out.append(_judge(r, (dsa, cascade), f"DSA-mu reduces RMSE vs cascaded mu-CBF by "
+                              f"35.5 % [{dsa}, {what}, vs {cascade}, {which}]", "35.5 %",
+                              measure))
+    return out
+
+
+def lowest_rmse(r: Comparison) -> list[Entry]:
+    """Ordering: each DSA-mu has the lowest RMSE of every design at zero violations."""
+    out = []
+    for dsa, what in DSA_ROWS.items():
+        def measure(dsa: str = dsa) -> Measured:
+            vals = {}
+            for name in _rows(r):
+                try:
+                    vals[name] = _rmse(r, name)
+                except MissingInput:
+                    continue  # a design that is never safe on its grid takes no rank
+            ranked = sorted(vals, key=vals.__getitem__)
+            ours = vals.get(dsa)
+            if ours is None:
+                _rmse(r, dsa)  # raises the named MissingInput
+            rank = ranked.index(dsa) + 1
+            top = ", ".join(f"{n} {fmt.mm(vals[n])}" for n in ranked[:3])
+            return (f"{dsa} {fmt.mm(ours)}, rank {rank} of {len(ranked)}; lowest: {top}",
+                    fmt.holds(rank == 1), f"{_over(r)}; " + _ideal(r))
+        out.append(_judge(r, (dsa,), f"DSA-mu has the lowest RMSE of all controllers [{dsa}, "
+                          f"{what}]", "lowest", measure))
+    return out
+
+
+def table_v_rmse(r: Comparison) -> list[Entry]:
+    """Value: each DSA-mu's mean RMSE [m] at zero violations against the paper's 8.0 mm."""
+    out = []
+    for dsa, what in DSA_ROWS.items():
+        def measure(dsa: str = dsa) -> Measured:
+            mean = _rmse(r, dsa)
+            return (f"{_at(r, dsa)} ({_over(r)})", fmt.value_holds(mean, 0.0080), _ideal(r))
+        out.append(_judge(r, (dsa,), f"Table V: DSA-mu RMSE 0.0080 m [{dsa}, {what}]",
+                          "8.0 mm", measure))
+    return out
+
+
+def rmse_vs_best_baseline(r: Comparison) -> list[Entry]:
+    """Value: each DSA-mu's RMSE [%] below the best safety-aware baseline's, both matched."""
+    out = []
+    for dsa, what in DSA_ROWS.items():
+        def measure(dsa: str = dsa) -> Measured:
+            base = {}
+            for name in BASELINES:
+                if name in _rows(r):
+                    try:
+                        base[name] = _rmse(r, name)
+                    except MissingInput:
+                        continue
+            if not base:
+                raise MissingInput("no safety-aware baseline (" + ", ".join(BASELINES)
+                                   + ") with zero violations in the sweep")
+            best = min(base, key=base.__getitem__)
+            red = _reduction(_rmse(r, dsa), base[best])
+            return (f"{red:.1f} % vs {_at(r, best)} ({_over(r)})", fmt.value_holds(red, 35.2),
+                    "baselines at zero violations: " + ", ".join(sorted(base)))
+        out.append(_judge(r, (dsa,), f"35.2 % lower RMSE than the best baseline [{dsa}, "
+                          f"{what}]", "35.2 %", measure))
+    return out
+
+
+def min_clearance(r: Comparison) -> list[Entry]:
+    """Value: each DSA-mu's smallest clearance min h + d_s [m] over the runs, against 8.0 cm."""
+    d_s = r["scenario"]["obstacle"]["safety_distance"]
+    out = []
+    for dsa, what in DSA_ROWS.items():
+        def measure(dsa: str = dsa) -> Measured:
+            runs = [h for h in _point(r, dsa)["min_h_runs"] if h is not None]
+            if not runs:
+                raise MissingInput(f"no per-run min h for {dsa} in the sweep")
+            low = min(runs) + d_s
+            return (f"min {fmt.cm(low)} over {len(runs)} runs at {_rows(r)[dsa]['knob']} = "
+                    f"{fmt.mm(_point(r, dsa)['margin_m'])}", fmt.value_holds(low, 0.080),
+                    f"clearance = h + d_s, d_s = {100 * d_s:.1f} cm here")
+        out.append(_judge(r, (dsa,), f"min clearance 8.0 cm [{dsa}, {what}]", "8.0 cm",
+                          measure))
+    return out
+
+
+def success_rate(r: Comparison) -> list[Entry]:
+    """Value and ordering: each DSA-mu's success rate vs the ideal near 98.9 %, the highest."""
+    out = []
+    for dsa, what in DSA_ROWS.items():
+        def measure(dsa: str = dsa) -> Measured:
+            _point(r, dsa)
+            rates = {n: row["success_rate_vs_ideal"] for n, row in _rows(r).items()
+                     if row["point"] is not None and row.get("success_rate_vs_ideal") is not None}
+            if dsa not in rates:
+                raise MissingInput(f"no per-run RMSE for {dsa} in the sweep")
+            best = max(rates, key=rates.__getitem__)
+            d = rates[dsa]
+            verdict, reason = all_of([
+                (f"value {100 * d:.1f} % vs 98.9 %", fmt.value_holds(100 * d, 98.9)),
+                (f"highest ({best})", fmt.holds(d >= rates[best]))])
+            return (f"{100 * d:.1f} % of {_point(r, dsa)['runs']} runs; highest: {best} "
+                    f"{100 * rates[best]:.1f} %", verdict,
+                    f"{reason}; success: completed, min h >= 0, RMSE <= "
+                    f"{r['matched'].get('success_ratio_to_ideal', 1.5):g} x the ideal's on the "
+                    "same seed")
+        out.append(_judge(r, (dsa,), f"success rate 98.9 %, the highest [{dsa}, {what}]",
+                          "98.9 %", measure))
+    return out
+
+
+def static_law_matches(r: Comparison) -> list[Entry]:
+    """Ordering (this testbed's own claim): ``pd_repulsive`` below ``dsa_mu`` at equal safety."""
+    def measure() -> Measured:
+        a, b = _rmse(r, "pd_repulsive"), _rmse(r, "dsa_mu")
+        return (f"{_at(r, 'pd_repulsive')} vs {_at(r, 'dsa_mu')} ({_over(r)})",
+                fmt.holds(a < b), _ideal(r))
+    return [judge({"controllers": list(_rows(r)) if r.get("matched") else []},
+                  ("pd_repulsive", "dsa_mu"), "a static repulsive law (pd_repulsive) tracks "
+                  "better than the paper's DSA-mu at equal safety", "this testbed (README)", "-",
+                  measure)]
