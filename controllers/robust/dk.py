@@ -2,14 +2,23 @@
 
 Each iteration: (K) verified H-inf synthesis on the D-scaled plant ``D_L P D_R``;
 (mu) ``mussv`` of ``F_l(P, K)`` on the grid, refined near the peak; (D) a stable
-minimum-phase magnitude fit (``sb10yd``) of every D scaling, with the order raised until the
-fitted scalings reproduce the exact ones within ``fit_tol``. The best iteration (lowest mu peak)
-is returned, certified by ``ab13dd`` on the D-scaled closed loop. See
-``docs/robust-synthesis.md`` for the equations and conventions.
+minimum-phase fit of every D scaling. Two D steps:
 
-The D scalings live in :mod:`controllers.robust.dscale`, the mu step and the certificate in
-:mod:`controllers.robust.dk_analysis`, the result records in :mod:`controllers.robust.dk_result`;
-this module runs the loop.
+* ``fit_method="log"`` (the default for ``fit_order="auto"`` in continuous time):
+  log-magnitude fits refined on the scaled-norm excess, the order raised while the fitted
+  peak exceeds the mu peak by more than ``fit_tol``, and a line search over extrapolated
+  scalings (:mod:`controllers.robust.dk_log`);
+* ``fit_method="sb10yd"`` (the default for a fixed ``fit_order`` or a discrete plant, so
+  fixed-order designs keep their results): SLICOT ``sb10yd`` magnitude fits, the order
+  raised until the fitted scalings reproduce the exact ones within ``fit_tol``.
+
+The best iteration (lowest mu peak) is returned, certified by ``ab13dd`` on the D-scaled
+closed loop, optionally reduced by balanced truncation (to an order, or to the lowest order
+whose mu peak stays within ``reduce_tol``). See ``docs/robust-synthesis.md``.
+
+The D scalings live in :mod:`controllers.robust.dscale` and :mod:`controllers.robust.dfit`,
+the mu step and the certificate in :mod:`controllers.robust.dk_analysis`, the result records
+in :mod:`controllers.robust.dk_result`; this module runs the sb10yd loop and dispatches.
 """
 
 from __future__ import annotations
@@ -17,7 +26,6 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any, Literal
 
 import control
@@ -26,9 +34,18 @@ from numpy.typing import ArrayLike
 
 from controllers.robust._types import FloatArray
 from controllers.robust.blocks import BlockStructure
-from controllers.robust.dk_analysis import analyze, certify, default_omega
-from controllers.robust.dk_result import MusynIteration, MusynResult
-from controllers.robust.dscale import ChannelLayout, channel_layout, fit_scalings, scaled_plant
+from controllers.robust.dk_analysis import analyze, certify, default_omega, reduce_to_tolerance
+from controllers.robust.dk_log import iterate_log
+from controllers.robust.dk_result import (
+    HEADER,
+    DKBest,
+    DKProblem,
+    MusynIteration,
+    MusynResult,
+    converged,
+    report,
+)
+from controllers.robust.dscale import channel_layout, fit_scalings, scaled_plant
 from controllers.robust.errors import RobustControlError, SynthesisError
 from controllers.robust.freqresp import check_omega
 from controllers.robust.hinf import HinfResult, hinfsyn_verified
@@ -36,10 +53,10 @@ from controllers.robust.mu import MuBounds
 from controllers.robust.ss_utils import balred, is_discrete, is_stable, validate_ss
 
 _LOG = logging.getLogger(__name__)
-_DEFAULT_FIT_TOL = 0.01  # fitted-D mu may exceed exact-D mu by 1 % of the peak
+_DEFAULT_FIT_TOL = {"sb10yd": 0.01, "log": 0.002}  # relative fit tolerance per fit method
 _DEFAULT_MAX_FIT_ORDER = 6
 _DEFAULT_K_BACKOFF = 1.0  # K step at the smallest verified gamma (bisection tol 1e-3)
-_HEADER = " Iter   K step   Peak mu  mu lower    D fit  D orders  K order  time [s]"
+FitMethod = Literal["auto", "log", "sb10yd"]
 
 __all__ = ["MusynIteration", "MusynResult", "musyn"]
 
@@ -56,13 +73,15 @@ def musyn(
     reduce_order: int | None = None,
     *,
     max_fit_order: int = _DEFAULT_MAX_FIT_ORDER,
-    fit_tol: float = _DEFAULT_FIT_TOL,
+    fit_tol: float | None = None,
     verbose: bool = True,
     hinf_options: Mapping[str, Any] | None = None,
+    fit_method: FitMethod = "auto",
+    reduce_tol: float | None = None,
 ) -> MusynResult:
     """Mu-synthesis by D-K iteration.
 
-    Long only because of its parameter docs (the body is 11 lines).
+    Long only because of its parameter docs (the body is 17 lines).
 
     Parameters
     ----------
@@ -84,18 +103,26 @@ def musyn(
         Stop when the best mu peak improved by less than ``tol`` (relative) over the last
         two iterations.
     fit_order : int or "auto"
-        Order of every D fit; "auto" raises it from 0 until the fitted-D mu exceeds the
-        exact-D mu by at most ``fit_tol`` times its peak at every grid point.
+        Order of every D fit; "auto" raises it from 0 until the fit meets ``fit_tol``.
     reduce_order : int, optional
         Reduce the final controller to this order by balanced truncation; mu is re-checked.
     max_fit_order : int
         Largest order tried by "auto".
-    fit_tol : float
-        Relative fit tolerance of "auto".
+    fit_tol : float, optional
+        Relative fit tolerance. "log": the fitted scaled-norm peak may exceed the mu peak by
+        ``fit_tol`` times it (default 0.002); "sb10yd": the fitted-D mu may exceed the exact-D
+        mu by ``fit_tol`` times its peak at every grid point (default 0.01).
     verbose : bool
         Print one progress line per iteration (also logged at INFO level).
     hinf_options : mapping, optional
         Extra keyword arguments of :func:`hinfsyn_verified`.
+    fit_method : {"auto", "log", "sb10yd"}
+        The D step (module docstring); "auto" is "log" for ``fit_order="auto"`` on a
+        continuous plant and "sb10yd" otherwise. "log" needs a continuous plant.
+    reduce_tol : float, optional
+        Reduce the final controller by balanced truncation to the lowest order whose
+        closed loop is stable with a mu peak at most ``(1 + reduce_tol)`` times the full
+        controller's (re-verified on the refined grid); exclusive with ``reduce_order``.
 
     Returns
     -------
@@ -109,52 +136,42 @@ def musyn(
         A K step or D fit failed, or the reduced controller does not stabilize.
 
     """
+    discrete = is_discrete(P) if isinstance(P, control.StateSpace) else False
+    method = _pick_method(fit_method, fit_order, discrete)
+    tol_fit = _DEFAULT_FIT_TOL[method] if fit_tol is None else float(fit_tol)
     structure = _check_args(P, nmeas, ncon, blk, max_iter, tol, fit_order, max_fit_order,
-                            fit_tol)
-    discrete = is_discrete(P)
+                            tol_fit, (reduce_order, reduce_tol))
     dt = float(P.dt) if discrete else None
     w = check_omega(omega if omega is not None else default_omega(P), dt)
     hopts: dict[str, Any] = {"backoff": _DEFAULT_K_BACKOFF}
     hopts.update(hinf_options or {})
-    prob = _Problem(P, nmeas, ncon, structure, channel_layout(structure), discrete, dt,
-                    fit_order, max_fit_order, fit_tol, hopts, verbose)
-    history, best, w = _iterate(prob, w, max_iter, tol)
-    return _finish(prob, history, best, w, reduce_order)
+    prob = DKProblem(P, nmeas, ncon, structure, channel_layout(structure), discrete, dt,
+                     fit_order, max_fit_order, tol_fit, hopts, verbose)
+    if verbose:
+        print(HEADER)
+    loop = iterate_log if method == "log" else _iterate
+    history, best, w = loop(prob, w, max_iter, tol)
+    return _finish(prob, history, best, w, reduce_order, reduce_tol)
 
 
-@dataclass(frozen=True)
-class _Problem:
-    """What every D-K iteration needs: the plant, its partition, the structure, the options."""
-
-    P: control.StateSpace
-    nmeas: int
-    ncon: int
-    structure: BlockStructure
-    layout: ChannelLayout
-    discrete: bool
-    dt: float | None  # sample time [s]; None in continuous time
-    fit_order: int | Literal["auto"]
-    max_fit_order: int
-    fit_tol: float
-    hopts: dict[str, Any]  # keyword arguments of hinfsyn_verified
-    verbose: bool
-
-
-@dataclass(frozen=True)
-class _Best:
-    """The iteration with the lowest mu peak so far."""
-
-    mu: float
-    K: control.StateSpace
-    it: int
-    fits_used: list[control.StateSpace] | None  # the D fits its K step scaled P with
-    fits_after: list[control.StateSpace]  # the D fits made from its mu step
-    gamma: float
+def _pick_method(fit_method: str, fit_order: int | Literal["auto"],
+                 discrete: bool) -> Literal["log", "sb10yd"]:
+    """The D step that ``fit_method`` names for this order and time base."""
+    if fit_method == "auto":
+        return "log" if fit_order == "auto" and not discrete else "sb10yd"
+    if fit_method == "log" and discrete:
+        raise RobustControlError("musyn: fit_method='log' needs a continuous plant; use "
+                                 "'sb10yd' (or 'auto') for discrete ones")
+    if fit_method not in ("log", "sb10yd"):
+        raise RobustControlError(
+            f"musyn: fit_method must be 'auto', 'log' or 'sb10yd', got {fit_method!r}")
+    return fit_method  # type: ignore[return-value]
 
 
 def _check_args(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructure | ArrayLike,
                 max_iter: int, tol: float, fit_order: int | Literal["auto"],
-                max_fit_order: int, fit_tol: float) -> BlockStructure:
+                max_fit_order: int, fit_tol: float,
+                reduce: tuple[int | None, float | None]) -> BlockStructure:
     """Validate the arguments of :func:`musyn`; returns the parsed structure."""
     validate_ss(P, "musyn: P")
     structure = BlockStructure.from_blk(blk)  # type: ignore[arg-type]
@@ -174,18 +191,20 @@ def _check_args(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructur
         raise RobustControlError(
             f"musyn: fit_order must be 'auto' or an int >= 0, got {fit_order!r}"
         )
+    if reduce[0] is not None and reduce[1] is not None:
+        raise RobustControlError("musyn: give reduce_order or reduce_tol, not both")
+    if reduce[1] is not None and not reduce[1] >= 0:
+        raise RobustControlError(f"musyn: reduce_tol must be >= 0, got {reduce[1]}")
     return structure
 
 
-def _iterate(prob: _Problem, w: FloatArray, max_iter: int, tol: float) -> tuple[
-    list[MusynIteration], _Best, FloatArray
+def _iterate(prob: DKProblem, w: FloatArray, max_iter: int, tol: float) -> tuple[
+    list[MusynIteration], DKBest, FloatArray
 ]:
-    """Run the D-K iterations; returns the history, the best iteration and the last grid."""
+    """Run the sb10yd D-K iterations; returns the history, the best iteration and the grid."""
     fits: list[control.StateSpace] | None = None
     history: list[MusynIteration] = []
-    best: _Best | None = None
-    if prob.verbose:
-        print(_HEADER)
+    best: DKBest | None = None
     for it in range(1, max_iter + 1):
         t0 = time.perf_counter()
         hres = _k_step(prob, fits, history, it)
@@ -193,17 +212,17 @@ def _iterate(prob: _Problem, w: FloatArray, max_iter: int, tol: float) -> tuple[
             break
         bounds, w, new_fits, rec = _mu_d_step(prob, hres, w, it, t0)
         history.append(rec)
-        _report(rec, prob.verbose)
+        report(rec, prob.verbose)
         if best is None or bounds.peak < best.mu:
-            best = _Best(bounds.peak, hres.K, it, fits, new_fits, hres.gamma)
+            best = DKBest(bounds.peak, hres.K, it, fits, new_fits, hres.gamma)
         fits = new_fits
-        if _converged(history, tol):
+        if converged(history, tol):
             break
     assert best is not None
     return history, best, w
 
 
-def _k_step(prob: _Problem, fits: list[control.StateSpace] | None,
+def _k_step(prob: DKProblem, fits: list[control.StateSpace] | None,
             history: list[MusynIteration], it: int) -> HinfResult | None:
     """K step: verified H-inf synthesis on ``D_L P D_R`` (None: a later step failed, stop)."""
     ps = scaled_plant(prob.P, fits, prob.layout)
@@ -223,7 +242,7 @@ def _k_step(prob: _Problem, fits: list[control.StateSpace] | None,
         return None
 
 
-def _mu_d_step(prob: _Problem, hres: HinfResult, w: FloatArray, it: int, t0: float) -> tuple[
+def _mu_d_step(prob: DKProblem, hres: HinfResult, w: FloatArray, it: int, t0: float) -> tuple[
     MuBounds, FloatArray, list[control.StateSpace], MusynIteration
 ]:
     """Mu step on ``F_l(P, K)`` and D step; returns bounds, grid [rad/s], fits and the record.
@@ -242,35 +261,24 @@ def _mu_d_step(prob: _Problem, hres: HinfResult, w: FloatArray, it: int, t0: flo
     return bounds, w, new_fits, rec
 
 
-def _report(rec: MusynIteration, verbose: bool) -> None:
-    """Log one row of the progress table (and print it when ``verbose``)."""
-    line = (f"{rec.iteration:5d} {rec.gamma:8.4f} {rec.mu_upper:9.4f} {rec.mu_lower:9.4f} "
-            f"{rec.mu_fit:8.4f}  {','.join(map(str, rec.fit_orders)):>8s} "
-            f"{rec.controller_order:8d} {rec.seconds:9.2f}")
-    _LOG.info(line)
-    if verbose:
-        print(line)
-
-
-def _converged(history: list[MusynIteration], tol: float) -> bool:
-    """Whether the best mu peak improved by less than ``tol`` over the last two iterations."""
-    peaks = [min(h.mu_upper for h in history[: j + 1]) for j in range(len(history))]
-    return len(peaks) >= 3 and peaks[-3] - peaks[-1] < tol * peaks[-3]
-
-
-def _finish(prob: _Problem, history: list[MusynIteration], best: _Best, w: FloatArray,
-            reduce_order: int | None) -> MusynResult:
+def _finish(prob: DKProblem, history: list[MusynIteration], best: DKBest, w: FloatArray,
+            reduce_order: int | None, reduce_tol: float | None) -> MusynResult:
     """Reduce (optionally) and re-check the best controller, then certify it."""
     k_final: control.StateSpace = best.K
     if reduce_order is not None:
         k_final = balred(k_final, int(reduce_order))
+    elif reduce_tol is not None:
+        k_final = reduce_to_tolerance(prob.P, k_final, prob.nmeas, prob.ncon, prob.structure,
+                                      w, prob.dt, reduce_tol)
     cl = prob.P.lft(k_final, nu=prob.ncon, ny=prob.nmeas)
     if not is_stable(cl):
         raise SynthesisError(
-            f"musyn: the {'reduced ' if reduce_order is not None else ''}controller of iteration "
+            f"musyn: the {'' if k_final is best.K else 'reduced '}controller of iteration "
             f"{best.it} (order {k_final.nstates}) does not stabilize F_l(P, K)"
         )
     bounds, _, w = analyze(cl, prob.structure, w, prob.dt)
-    gamma = min(certify(cl, f, prob.layout) for f in (best.fits_used, best.fits_after))
+    candidates = [best.fits_used, best.fits_after] + (
+        [best.fits_wide] if best.fits_wide is not None else [])
+    gamma = min(certify(cl, f, prob.layout) for f in candidates)
     return MusynResult(K=k_final, mu_peak=bounds.peak, gamma=gamma, history=history,
                        best_iteration=best.it, omega=w, bounds=bounds)

@@ -1,7 +1,8 @@
 """Closed-loop analysis steps of the D-K iteration: default grid, refined mu, certificate.
 
 :func:`analyze` is the mu step (``mussv`` of ``F_l(P, K)`` on the grid, refined near the
-peak); :func:`certify` is the final ``ab13dd`` bound on the D-scaled closed loop. Used by
+peak); :func:`certify` is the final ``ab13dd`` bound on the D-scaled closed loop;
+:func:`reduce_to_tolerance` is the balanced truncation of the final controller. Used by
 :func:`controllers.robust.dk.musyn`; see ``docs/robust-synthesis.md``.
 """
 
@@ -17,9 +18,9 @@ from controllers.robust.blocks import BlockStructure
 from controllers.robust.dscale import ChannelLayout, scaled_plant
 from controllers.robust.freqresp import default_grid, freqresp_batch
 from controllers.robust.mu import MuBounds, mussv
-from controllers.robust.ss_utils import hinf_norm
+from controllers.robust.ss_utils import balred, hinf_norm, is_stable
 
-__all__ = ["analyze", "certify", "default_omega"]
+__all__ = ["analyze", "certify", "default_omega", "reduce_to_tolerance"]
 
 _DEFAULT_NFREQ = 100
 _REFINE_POINTS = 8
@@ -68,3 +69,35 @@ def certify(cl: control.StateSpace, fits: list[control.StateSpace] | None,
             layout: ChannelLayout) -> float:
     """``ab13dd`` norm of the D-scaled closed loop ``D_L F_l(P, K) D_R^-1`` (a bound on mu)."""
     return hinf_norm(scaled_plant(cl, fits, layout))[0]
+
+
+def reduce_to_tolerance(p: control.StateSpace, k: control.StateSpace, nmeas: int, ncon: int,
+                        structure: BlockStructure, w: FloatArray, dt: float | None,
+                        tol: float) -> control.StateSpace:
+    """The lowest-order balanced truncation of ``k`` that keeps mu within ``tol``.
+
+    Bisection on the order: an order passes when ``F_l(P, K_r)`` is stable and its mu peak
+    (:func:`analyze` on ``w`` [rad/s]) is at most ``(1 + tol)`` times the full ``K``'s. The
+    returned controller passed that check (``k`` itself when no lower order does).
+    """
+    full = analyze(p.lft(k, nu=ncon, ny=nmeas), structure, w, dt)[0].peak
+
+    def passes(order: int) -> control.StateSpace | None:
+        try:
+            kr = balred(k, order)
+        except Exception:  # noqa: BLE001 - a failed truncation is a failed order
+            return None
+        cl = p.lft(kr, nu=ncon, ny=nmeas)
+        if not is_stable(cl):
+            return None
+        return kr if analyze(cl, structure, w, dt)[0].peak <= (1.0 + tol) * full else None
+
+    lo, hi, best = -1, k.nstates, k
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        cand = passes(mid)
+        if cand is None:
+            lo = mid
+        else:
+            hi, best = mid, cand
+    return best

@@ -163,6 +163,7 @@ def hinfsyn_verified(
     norm_slack: float = _DEFAULT_NORM_SLACK,
     fast_cutoff: float | None = None,
     max_evals: int = _DEFAULT_MAX_EVALS,
+    raise_gamma: bool = True,
 ) -> HinfResult:
     """H-infinity synthesis by verified bisection on gamma.
 
@@ -195,6 +196,9 @@ def hinfsyn_verified(
         re-verified); default ``1e6 * max(1, max |eig(A_P)|)``. Continuous time only.
     max_evals : int
         Budget of SLICOT calls.
+    raise_gamma : bool
+        Raise ``gamma_max`` by decades until a candidate verifies (False: fail at once when
+        ``gamma_max`` does not verify, for callers that only want a gamma below it).
 
     Returns
     -------
@@ -235,7 +239,7 @@ def hinfsyn_verified(
         return cand
 
     hi = float(gamma_max) if gamma_max is not None else max(1.0, float(np.linalg.norm(d, 2)))
-    best, hi = _bisect(run, hi, gamma_min, tol, log)
+    best, hi = _bisect(run, hi, gamma_min, tol, log, _GAMMA_CEILING if raise_gamma else hi)
     final = run(backoff * hi) if backoff > 1.0 else None
     chosen = final if final is not None else best
     return HinfResult(
@@ -249,15 +253,15 @@ def hinfsyn_verified(
 
 
 def _bisect(run: Callable[[float], _Candidate | None], hi: float, gamma_min: float | None,
-            tol: float, log: list[HinfAttempt]) -> tuple[_Candidate, float]:
+            tol: float, log: list[HinfAttempt], ceiling: float) -> tuple[_Candidate, float]:
     """Bracket the smallest verified gamma from ``hi`` and bisect it geometrically.
 
-    Raises ``hi`` by decades until a candidate verifies, lowers ``lo`` by decades while
-    candidates verify, then bisects until ``hi / lo - 1 <= tol``. Returns the best verified
-    candidate and ``hi``, the smallest verified gamma.
+    Raises ``hi`` by decades (while below ``ceiling``) until a candidate verifies, lowers
+    ``lo`` by decades while candidates verify, then bisects until ``hi / lo - 1 <= tol``.
+    Returns the best verified candidate and ``hi``, the smallest verified gamma.
     """
     best = run(hi)
-    while best is None and hi < _GAMMA_CEILING:
+    while best is None and hi < ceiling:
         hi *= 10.0
         best = run(hi)
     if best is None:

@@ -3,7 +3,8 @@
 S&P (2005) Sec. 8.12.4: G(s) = [[87.8, -86.4], [108.2, -109.6]] / (75 s + 1), diagonal input
 uncertainty w_I = (s + 0.2) / (0.5 s + 1), performance weight w_P = (s/M + wB) / (s + wB A)
 with M = 2, wB = 0.05, A = 1e-4. Their D-K table: mu = 1.1798 after the first (H-inf) K step,
-1.0275 and 1.0207 after the next two; mu = 0.974 for Lundstrom's optimal D.
+1.0275 and 1.0207 after the next two, 0.9975 after nine; mu = 0.974 for Lundstrom's optimal D.
+The default D step (log-magnitude fits, extrapolating line search) must reach mu <= 1.
 """
 
 from __future__ import annotations
@@ -107,6 +108,63 @@ def test_failed_later_k_step_returns_the_best_iteration(monkeypatch) -> None:
         return real(*args, **kwargs)
 
     monkeypatch.setattr(dk, "hinfsyn_verified", flaky)
-    res = musyn(distillation_plant(), 2, 2, [[1, 0], [1, 0], [2, 2]], max_iter=5, verbose=False)
+    res = musyn(distillation_plant(), 2, 2, [[1, 0], [1, 0], [2, 2]], max_iter=5, verbose=False,
+                fit_method="sb10yd")
     assert len(res.history) == 2
     assert res.mu_peak <= min(h.mu_upper for h in res.history) * 1.01
+
+
+def test_log_path_stops_when_every_k_candidate_fails(monkeypatch) -> None:
+    """The line search skips failed candidates; when all fail the best iteration is kept."""
+    import controllers.robust.dk_log as dk_log
+    from controllers.robust.errors import SynthesisError
+
+    real = dk_log.hinfsyn_verified
+    calls = {"n": 0}
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] > 1:
+            raise SynthesisError("injected failure")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(dk_log, "hinfsyn_verified", flaky)
+    res = musyn(distillation_plant(), 2, 2, BLK, max_iter=5, verbose=False)
+    assert len(res.history) == 1 and res.best_iteration == 1
+    assert res.mu_peak == pytest.approx(res.history[0].mu_upper, rel=5e-3)
+
+
+def test_default_reaches_the_textbook_optimum(result: MusynResult) -> None:
+    """mu <= 1 (S&P: 0.9975 after nine iterations, 0.974 with optimal D), stable loop."""
+    assert result.mu_peak <= 1.0
+    assert result.mu_peak >= 0.974 * (1 - 1e-3)  # no controller beats the optimal-D bound
+    assert is_stable(distillation_plant().lft(result.K, nu=2, ny=2))
+    for h in result.history:  # every row reports the fit order, its error and K's order
+        assert len(h.fit_orders) == 2 and all(o >= 0 for o in h.fit_orders)
+        assert 0.0 <= h.fit_error < 1.0
+        assert h.mu_fit >= h.mu_upper * (1 - 1e-6)  # fitted D cannot beat the optimal D
+        assert h.mu_fit <= h.mu_upper * 1.01
+    assert result.K.nstates == result.history[result.best_iteration - 1].controller_order
+
+
+def test_reduce_to_tolerance_keeps_mu(result: MusynResult) -> None:
+    """Balanced truncation to the lowest order within 1 % of mu, re-verified."""
+    from controllers.robust.blocks import BlockStructure
+    from controllers.robust.dk_analysis import reduce_to_tolerance
+
+    p = distillation_plant()
+    kr = reduce_to_tolerance(p, result.K, 2, 2, BlockStructure.from_blk(BLK), result.omega,
+                             None, 0.01)
+    assert kr.nstates < result.K.nstates
+    cl = p.lft(kr, nu=2, ny=2)
+    assert is_stable(cl)
+    w = np.logspace(-4, 2, 400)
+    fresh = mussv(freqresp_batch(cl, w), BLK, w)
+    assert fresh.peak <= result.mu_peak * 1.01 * (1 + 2e-3)
+
+
+def test_rejects_bad_method_and_reduction() -> None:
+    with pytest.raises(RobustControlError, match="fit_method"):
+        musyn(distillation_plant(), 2, 2, BLK, fit_method="spline", verbose=False)
+    with pytest.raises(RobustControlError, match="not both"):
+        musyn(distillation_plant(), 2, 2, BLK, reduce_order=4, reduce_tol=0.01, verbose=False)
