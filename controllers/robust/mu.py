@@ -6,12 +6,19 @@
   warm-started across frequencies with the previous frequency's ``X``. Non-square full blocks
   are padded (exact), repeated scalars split into independent ones (a valid, possibly
   conservative bound); see :mod:`controllers.robust.blocks`.
+* **Full scalings** (``scalings="full"``, the default ``"auto"`` when a repeated scalar block
+  is present, where the split bound is conservative): the D-G bound with full Hermitian D and
+  G per repeated block, one LMI per frequency solved by cvxpy with Clarabel and certified
+  from the solver's scalings (:mod:`controllers.robust.mu_full`); about 0.1 s per frequency
+  against AB13MD's milliseconds.
 * **Lower bound**: a power iteration (Packard & Doyle 1993 for complex scalar and full blocks;
   real scalars by a vertex (sign) rule in the spirit of Young & Doyle's mixed iteration), run
   for all frequencies and restarts at once, then a second pass started from the neighbouring
   frequencies' vectors, and an eigenvalue refinement (phase Newton step for mixed problems,
   sign-flip vertex search for all-real ones) that certifies every bound: it returns ``Delta`` with
-  ``det(I - M Delta) = 0`` to rounding and ``||Delta|| = 1 / lower``. See ``docs/robust-mu.md``.
+  ``det(I - M Delta) = 0`` to rounding and ``||Delta|| = 1 / lower``. All-real structures add
+  an exhaustive vertex and edge (gain) search (:mod:`controllers.robust.mu_real`), which finds
+  the real Delta that the power iteration misses. See ``docs/robust-mu.md``.
 
 The bounds live in :mod:`controllers.robust.mu_upper` and :mod:`controllers.robust.mu_lower`;
 this module assembles them into :class:`MuBounds`.
@@ -20,6 +27,7 @@ this module assembles them into :class:`MuBounds`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import control
 import numpy as np
@@ -29,7 +37,9 @@ from controllers.robust._types import ComplexArray, FloatArray, IntArray
 from controllers.robust.blocks import BlockStructure
 from controllers.robust.errors import RobustControlError
 from controllers.robust.freqresp import check_omega, default_grid, freqresp_batch
+from controllers.robust.mu_full import full_upper_bounds
 from controllers.robust.mu_lower import lower_bound
+from controllers.robust.mu_real import real_search
 from controllers.robust.mu_upper import ab13md_bound, upper_bounds
 
 __all__ = ["MuBounds", "mussv", "ab13md_bound"]
@@ -68,6 +78,11 @@ class MuBounds:
         Largest lower bound.
     scaling_owner : ndarray of int, shape (nscal,)
         BLK row of each column of ``d``/``g``.
+    split_upper : ndarray, shape (nfreq,), or float, or None
+        The split (AB13MD) bound where ``upper`` used full scalings (None otherwise).
+    d_full, g_full : ndarray of complex, shape (nfreq, N, N), or None
+        The full scalings certifying ``upper`` on the padded problem (NaN at frequencies
+        where the LMI did not improve on the split bound); None without full scalings.
 
     """
 
@@ -82,6 +97,9 @@ class MuBounds:
     peak_lower: float
     scaling_owner: IntArray = field(repr=False)
     blk: BlockStructure = field(repr=False)
+    split_upper: FloatArray | float | None = field(default=None, repr=False)
+    d_full: ComplexArray | None = field(default=None, repr=False)
+    g_full: ComplexArray | None = field(default=None, repr=False)
 
 
 
@@ -121,10 +139,11 @@ def mussv(
     restarts: int = _DEFAULT_RESTARTS,
     max_iter: int = _DEFAULT_MAX_ITER,
     seed: int | np.random.Generator = 0,
+    scalings: Literal["auto", "split", "full"] = "auto",
 ) -> MuBounds:
     """Upper and lower bounds on the structured singular value, like MATLAB's ``mussv``.
 
-    Long only because of its parameter docs (the body is 31 lines).
+    Long only because of its parameter docs (the body is 45 lines).
 
     Parameters
     ----------
@@ -145,6 +164,10 @@ def mussv(
         Power-iteration cap per pass.
     seed : int or numpy.random.Generator
         Seed of the restarts (same seed, same result).
+    scalings : {"auto", "split", "full"}
+        Upper bound: "split" AB13MD on the split structure; "full" the full D-G LMI
+        (module docstring); "auto" full only when a repeated scalar block makes the split
+        bound conservative (it is the same bound otherwise).
 
     Returns
     -------
@@ -158,14 +181,29 @@ def mussv(
         raise RobustControlError(
             f"need restarts >= 0 and max_iter >= 1, got {restarts} and {max_iter}"
         )
+    if scalings not in ("auto", "split", "full"):
+        raise RobustControlError(f"scalings must be 'auto', 'split' or 'full', got {scalings!r}")
+    repeated = any(b.is_scalar and b.rows > 1 for b in structure.blocks)
+    full = scalings == "full" or (scalings == "auto" and repeated)
     zpad = structure.pad(stack)
     upper, d, g, owner = upper_bounds(zpad, structure, warm_start)
     nf = stack.shape[0]
     if lower:
         low, delta = lower_bound(zpad, structure, restarts=restarts, max_iter=max_iter, seed=seed)
+        if all(b.kind == "real" for b in structure.blocks):  # power iteration may find nothing
+            low_r, delta_r = real_search(zpad, structure, upper)
+            better = low_r > low
+            low, delta = np.where(better, low_r, low), np.where(better[:, None, None], delta_r,
+                                                                 delta)
     else:
         low = np.zeros(nf)
         delta = np.zeros((nf,) + structure.delta_shape, dtype=complex)
+    split, d_full, g_full = None, None, None
+    if full:
+        split = upper
+        upper, d_full, g_full = full_upper_bounds(zpad, structure, split, low)
+        for arr in (split, d_full, g_full):
+            arr.setflags(write=False)
     for arr in (upper, low, delta, d, g):
         arr.setflags(write=False)
     kpk = int(np.argmax(upper))
@@ -181,4 +219,7 @@ def mussv(
         peak_lower=float(np.max(low)),
         scaling_owner=owner,
         blk=structure,
+        split_upper=None if split is None else (float(split[0]) if single else split),
+        d_full=None if d_full is None else (d_full[0] if single else d_full),
+        g_full=None if g_full is None else (g_full[0] if single else g_full),
     )
