@@ -14,6 +14,7 @@ from controllers.base import Controller
 from controllers.baselines import ComputedTorque, StaticRepulsive, VelocityPD
 from controllers.cbf import CBFFilter
 from controllers.governor import ReferenceGovernor
+from controllers.knobs import with_margin
 from controllers.lti import LTIController
 from controllers.lti_mat import load_mat
 from controllers.lti_spec import load_lti
@@ -103,8 +104,17 @@ def make_controller(name_or_path: str) -> Controller:
     """A fresh controller by registered name, or from a controller file path.
 
     ``NAME.npz`` (+ ``NAME.json``): our format; ``K.mat`` (+ ``K.toml``): a MATLAB state
-    space (:mod:`controllers.lti_mat`).
+    space (:mod:`controllers.lti_mat`). ``NAME@M``: that controller with its safety knob at M
+    metres (:func:`controllers.knobs.with_margin`), e.g. ``mu_cbf@0.02``.
     """
+    base, at, knob = name_or_path.rpartition("@")
+    if at and base:
+        try:
+            margin = float(knob)
+        except ValueError:
+            raise ControllerError(f"controller {name_or_path!r}: after '@' comes the safety knob "
+                                  f"in metres, e.g. mu_cbf@0.02, got {knob!r}") from None
+        return with_margin(make_controller(base), margin)
     if name_or_path in BUILTIN:
         controller = BUILTIN[name_or_path]()
         return tag(controller, LEGACY_REGIME) if name_or_path in STORED_BUILTINS else controller

@@ -117,3 +117,18 @@ def test_a_controller_file_replaced_while_the_campaign_runs_stops_it(
         run_campaign(tmp_path / "mc", _spec((str(design),)), progress=False,
                      executor=LocalExecutor(1), on_chunk=replace_file)
     assert len(read_results(tmp_path / "mc")) == 2  # the chunk stored before the change
+
+
+def test_the_code_is_pinned_and_a_resume_by_other_code_is_named(tmp_path: Path,
+                                                                 monkeypatch) -> None:
+    import testbed.campaign.resume as resume
+    from testbed.campaign.pins import code_pin
+
+    out = tmp_path / "mc"
+    run_campaign(out, _spec(("pd",)), progress=False)
+    stored = json.loads((out / "campaign.json").read_text())
+    assert stored["pins"]["code"] == code_pin()
+    warnings: list[str] = []
+    monkeypatch.setattr(resume, "code_pin", lambda: {"version": "x", "source_sha256": "f" * 64})
+    run_campaign(out, resume=True, progress=False, warn=warnings.append)
+    assert any("with other code" in w and "ffffffffffff" in w for w in warnings)

@@ -12,7 +12,6 @@ from controllers.registry import make_controller
 from testbed.runner import simulate
 from testbed.study.frontier import Point, matched, run_frontier, summarize_point
 from testbed.study.frontier_files import write_frontier
-from testbed.study.frontier_store import PointStore
 from testbed.study.ideal import campaign_seeds
 
 GRIDS = {"h_act": (0.02, 0.04), "d_m": (0.0, 0.02)}
@@ -85,32 +84,31 @@ def test_frontier_json_is_an_object_that_loads_back(frontier, tmp_path) -> None:
     assert data["curves"]["pd_cbf"][0]["margin_m"] == 0.0
 
 
-def test_a_stored_sweep_resumes_and_never_mixes_changed_inputs(scenario, tmp_path) -> None:
+def test_a_stored_sweep_resumes_and_never_mixes_changed_inputs(tmp_path) -> None:
+    from testbed.errors import CampaignError
+
     grids = {"pd_repulsive": (0.03,), "h_act": (0.02,)}
     short = shortened("paper", 0.4)
 
-    def store(seeds):
-        return PointStore(tmp_path, short, seeds)
+    def sweep(scenario, runs=2):
+        return run_frontier(scenario, ["pd_repulsive"], runs, seed=1, grids=grids,
+                            out=tmp_path, workers=1)
 
-    first = run_frontier(short, ["pd_repulsive"], 2, seed=1, grids=grids, store=store)
+    first = sweep(short)
     assert first.curves["pd_repulsive"][0].margin_m == 0.03  # the controller's own grid wins
-    assert [p["reused"] for p in first.provenance.values()] == [False]
-    again = run_frontier(short, ["pd_repulsive"], 2, seed=1, grids=grids, store=store)
-    assert [p["reused"] for p in again.provenance.values()] == [True]
-    assert again.curves == first.curves
-    # Other seeds, or another scenario: the stored point is not used.
-    other = run_frontier(short, ["pd_repulsive"], 2, seed=2, grids=grids, store=store)
-    assert [p["reused"] for p in other.provenance.values()] == [False]
-    longer = shortened("paper", 0.5)
-    moved = run_frontier(longer, ["pd_repulsive"], 2, seed=2, grids=grids,
-                         store=lambda s: PointStore(tmp_path, longer, s))
-    assert [p["reused"] for p in moved.provenance.values()] == [False]
-    # A damaged point file is recomputed, not a crash.
-    for path in (tmp_path / "points").rglob("*.json"):
-        path.write_text("{not json")
-    fixed = run_frontier(longer, ["pd_repulsive"], 2, seed=2, grids=grids,
-                         store=lambda s: PointStore(tmp_path, longer, s))
-    assert fixed.curves == moved.curves
+    (where,) = [p["campaign"] for p in first.provenance.values()]
+    assert where.endswith("pd_repulsive@0.03") and first.provenance["pd_repulsive@0.03"]["code"]
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "points").rglob("*.parquet")}
+    again = sweep(short)
+    assert again.curves == first.curves  # reused, not recomputed:
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "points").rglob("*.parquet")} == stamps
+    # The same points on another scenario or another run count are refused, never mixed.
+    with pytest.raises(CampaignError, match="scenario|settings"):
+        sweep(shortened("paper", 0.5))
+    with pytest.raises(CampaignError, match="settings"):
+        sweep(short, runs=3)
+    in_memory = run_frontier(short, ["pd_repulsive"], 2, seed=1, grids=grids)
+    assert in_memory.curves == first.curves and in_memory.provenance == {}
 
 
 def test_success_is_judged_against_the_ideal_on_the_same_seed() -> None:

@@ -54,3 +54,13 @@ def test_bad_margins_are_refused() -> None:
         with_margin(make_controller("pd_cbf"), float("nan"))
     with pytest.raises(ControllerError, match="no safety knob"):
         with_margin(VelocityPD(), 0.01)
+
+
+def test_name_at_margin_is_the_controller_with_its_knob_set() -> None:
+    at = make_controller("mu_cbf@0.0175")
+    assert knob_name(at) == "d_m" and margin_of(at) == 0.0175
+    assert margin_of(make_controller("dsa_mu_task@0.0225")) == 0.0225
+    with pytest.raises(ControllerError, match="after '@' comes the safety knob in metres"):
+        make_controller("mu_cbf@two")
+    with pytest.raises(ControllerError, match="mu has no safety knob"):
+        make_controller("mu@0.02")

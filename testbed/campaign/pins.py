@@ -146,9 +146,9 @@ def source(name: str, pin: dict[str, Any] | None) -> str:
 
 
 def make_pins(scenario: Scenario, controllers: tuple[str, ...]) -> dict[str, Any]:
-    """The pins of a new campaign: every controller (resolved now) and the scenario."""
+    """The pins of a new campaign: every controller (resolved now), the scenario, the code."""
     return {"scenario_sha256": sha256_json(scenario.to_dict()),
-            "controllers": {n: controller_pin(n) for n in controllers}}
+            "controllers": {n: controller_pin(n) for n in controllers}, "code": code_pin()}
 
 
 def repin(stored: dict[str, Any], scenario: Scenario) -> dict[str, Any]:

@@ -16,7 +16,7 @@ from typing import Any
 
 from testbed.campaign.manifest import Manifest, adopt, manifest_from_parts, write_manifest
 from testbed.campaign.parts import iter_parts, quarantine, remove_tmp_files
-from testbed.campaign.pins import describe_changes, make_pins, repin
+from testbed.campaign.pins import code_pin, describe_changes, make_pins, repin
 from testbed.campaign.spec import MANIFEST, QUARANTINE, RESULTS, CampaignSpec, Chunk
 from testbed.campaign.store import load_manifest, verified_part
 from testbed.errors import CampaignError, ResultsFileError
@@ -74,7 +74,7 @@ def prepare(out: Path, spec: CampaignSpec | None, *, resume: bool, retry_failed:
     if not has_campaign:
         raise CampaignError(f"nothing to resume in {out}: it holds no campaign")
     manifest = _stored(out, warn)
-    _check_unchanged(out, manifest, spec)
+    _check_unchanged(out, manifest, spec, warn)
     done = _sweep(out, manifest, warn)
     write_manifest(out, manifest)
     plan = Plan(manifest, [c for c in manifest.chunks() if c.name not in done])
@@ -100,7 +100,8 @@ def _stored(out: Path, warn: Callable[[str], None]) -> Manifest:
         return rebuilt[0]
 
 
-def _check_unchanged(out: Path, manifest: Manifest, spec: CampaignSpec | None) -> None:
+def _check_unchanged(out: Path, manifest: Manifest, spec: CampaignSpec | None,
+                     warn: Callable[[str], None]) -> None:
     """Refuse other settings than the stored ones, and pinned inputs that changed."""
     stored = manifest.spec
     if spec is not None and spec != stored:
@@ -110,6 +111,11 @@ def _check_unchanged(out: Path, manifest: Manifest, spec: CampaignSpec | None) -
     if changes:
         raise CampaignError(f"cannot resume {out}: since the campaign started, "
                             f"{'; '.join(changes)}; restore it or start a new campaign")
+    code, now = manifest.pins.get("code"), code_pin()
+    if code is not None and code != now:
+        warn(f"warning: resuming {out} with other code than it started with (source sha256 "
+             f"{code['source_sha256'][:12]} -> {now['source_sha256'][:12]}): the stored chunks "
+             "keep their results")
 
 
 def _sweep(out: Path, manifest: Manifest, warn: Callable[[str], None]) -> set[str]:

@@ -18,7 +18,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +28,7 @@ from controllers.registry import make_controller
 from testbed.errors import ControllerError
 from testbed.runner.batched import batch_metrics
 from testbed.scenarios import Scenario
+from testbed.study.frontier_campaign import point_name, point_rows
 from testbed.study.ideal import IdealStudy, campaign_seeds, ideal_study
 
 #: The safety-aware designs the frontier compares by default (those that can be built).
@@ -74,8 +76,8 @@ class Point:
 class Frontier:
     """The sweep: per controller its knob and points, the seeds, the ideal.
 
-    ``provenance`` maps "name@margin" to the code pin of the point and whether it was reused
-    from a stored sweep (:mod:`testbed.study.frontier_store`); empty without a store.
+    ``provenance`` maps each point's controller ``NAME@M`` to its stored campaign and the code
+    that made it (:mod:`testbed.study.frontier_campaign`); empty for an in-memory sweep.
     """
 
     scenario: Scenario
@@ -85,16 +87,6 @@ class Frontier:
     ideal: IdealStudy
     defaults: dict[str, float | None] = field(default_factory=dict)
     provenance: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-
-class PointCache(Protocol):
-    """Where finished points are kept (:class:`testbed.study.frontier_store.PointStore`)."""
-
-    provenance: dict[str, dict[str, Any]]
-
-    def load(self, name: str, knob: str, margin: float) -> Point | None: ...  # noqa: D102
-
-    def save(self, name: str, knob: str, margin: float, point: Point) -> Any: ...  # noqa: D102
 
 
 def _mean(values: Sequence[float | None]) -> float | None:
@@ -139,7 +131,8 @@ def available(names: Sequence[str]) -> list[str]:
 def run_frontier(scenario: Scenario, controllers: Sequence[str], runs: int, *, seed: int = 0,
                  grids: Mapping[str, Sequence[float]] | None = None, nthread: int = 0,
                  on_point: Callable[[str, Point], None] | None = None,
-                 store: Callable[[Sequence[int]], PointCache] | None = None) -> Frontier:
+                 out: str | Path | None = None, workers: int | None = None,
+                 progress: bool = False) -> Frontier:
     """Sweep each controller's knob over its grid on the same ``runs`` seeds.
 
     Parameters
@@ -156,19 +149,23 @@ def run_frontier(scenario: Scenario, controllers: Sequence[str], runs: int, *, s
         Knob values [m] per knob name ("h_act", "d_m", "m"; default :data:`DEFAULT_GRIDS`) or
         per controller name (which takes precedence for that controller).
     nthread : int
-        Physics threads of the lockstep batches (0: every CPU).
+        Physics threads of the in-memory lockstep batches (0: every CPU; without ``out``).
     on_point : callable, optional
         Called after each point (progress).
-    store : callable, optional
-        Given the seeds, the cache of finished points: a stored point with the same inputs is
-        reused, a new one stored as soon as it is done (a sweep resumes where it stopped).
+    out : path, optional
+        Store each point as a campaign under ``out/points/`` (resumable, pinned, on a worker
+        pool: :mod:`testbed.study.frontier_campaign`); None: in memory, nothing stored.
+    workers : int, optional
+        Worker processes of the point campaigns (default: every CPU).
+    progress : bool
+        A progress bar of runs per point (with ``out``).
 
     """
     grids = {**DEFAULT_GRIDS, **(grids or {})}
     seeds = campaign_seeds(scenario, runs, seed)
     ideal = ideal_study(scenario, seeds)
-    cache = None if store is None else store(seeds)
     knobs: dict[str, str] = {}
+    provenance: dict[str, dict[str, Any]] = {}
     curves: dict[str, list[Point]] = {}
     defaults: dict[str, float | None] = {}
     for name in controllers:
@@ -179,16 +176,15 @@ def run_frontier(scenario: Scenario, controllers: Sequence[str], runs: int, *, s
                                   "safety-aware controllers only")
         knobs[name], defaults[name], curves[name] = knob, margin_of(base), []
         for margin in grids.get(name, grids[knob]):
-            point = None if cache is None else cache.load(name, knob, margin)
-            if point is None:
+            if out is None:
                 rows = batch_metrics(scenario, with_margin(base, margin), seeds, nthread=nthread)
-                point = summarize_point(margin, rows)
-                if cache is not None:
-                    cache.save(name, knob, margin, point)
+            else:
+                rows, provenance[point_name(name, margin)] = point_rows(
+                    out, scenario, name, margin, runs, seed, workers=workers, progress=progress)
+            point = summarize_point(margin, rows)
             curves[name].append(point)
             if on_point is not None:
                 on_point(name, point)
-    provenance = {} if cache is None else dict(cache.provenance)
     return Frontier(scenario, list(seeds), knobs, curves, ideal, defaults, provenance)
 
 

@@ -13,7 +13,6 @@ from testbed.scenarios import resolve_scenario
 from testbed.study import fmt
 from testbed.study.frontier import FRONTIER_CONTROLLERS, available, run_frontier
 from testbed.study.frontier_files import FRONTIER_MD, write_frontier
-from testbed.study.frontier_store import PointStore
 
 
 def add_command(subparsers: Any,
@@ -34,11 +33,9 @@ def add_command(subparsers: Any,
                     help="knob values [m] per knob (h_act, d_m, m) or per controller, e.g. "
                     "--grid d_m=0,0.01,0.02 --grid mpc=0.015,0.02")
     fr.add_argument("--out", type=Path, default=Path("out/frontier"), help="output directory")
-    fr.add_argument("--fresh", action="store_true",
-                    help="recompute every point (default: reuse the points stored under "
-                    "OUT/points with the same controller, scenario and seeds)")
-    fr.add_argument("--nthread", type=int, default=0,
-                    help="physics threads per batch (default 0: every CPU)")
+    fr.add_argument("--workers", type=positive_int, default=None,
+                    help="worker processes of each point's campaign (default: every CPU); "
+                    "points are stored under OUT/points/ and a rerun resumes them")
     fr.add_argument("--no-progress", action="store_true", help="no progress lines")
 
 
@@ -67,20 +64,15 @@ def _run(args: argparse.Namespace) -> int:
     names = available(FRONTIER_CONTROLLERS) if args.controllers is None else [
         n.strip() for n in args.controllers.split(",") if n.strip()]
     grids = _grids(args.grid, names)
-    if args.nthread < 0:
-        raise TestbedError(f"--nthread must be >= 0, got {args.nthread}")
 
     def progress(name: str, p: Any) -> None:
         if not args.no_progress:
             print(f"{name} at {p.margin_m * 1e3:.1f} mm: violations {p.violated + p.failed}/"
                   f"{p.runs}, RMSE {fmt.number(p.rmse_m, 1e3, 4)} mm", flush=True)
 
-    def store(seeds: Sequence[int]) -> PointStore:
-        return PointStore(args.out, scenario, seeds)
-
     frontier = run_frontier(scenario, names, args.runs, seed=args.seed, grids=grids,
-                            nthread=args.nthread, on_point=progress,
-                            store=None if args.fresh else store)
+                            on_point=progress, out=args.out, workers=args.workers,
+                            progress=not args.no_progress)
     write_frontier(frontier, args.out)
     print((args.out / FRONTIER_MD).read_text())
     print(f"written: {args.out}/frontier.json, frontier.md, frontier.png")
