@@ -92,18 +92,23 @@ def test_rank_one_complex_scalars_closed_form(seed: int) -> None:
 def test_rank_one_repeated_scalar_split_is_conservative_only_upstairs() -> None:
     # M = a b^H with a repeated complex scalar of multiplicity 2 and a full 2x2 block:
     # mu = |b_1^H a_1| + ||a_2|| ||b_2|| exactly; splitting the repeated scalar gives the
-    # upper bound |a_11 b_11| + |a_12 b_12| + ... >= mu, the lower bound stays exact.
+    # upper bound |a_11 b_11| + |a_12 b_12| + ... >= mu, the lower bound stays exact. The
+    # full scalings (the default with a repeated block) reach mu.
     rng = np.random.default_rng(7)
     a, b = _crandn(rng, 4), _crandn(rng, 4)
     m = np.outer(a, b.conj())
     blk = [[2, 0], [2, 2]]
-    res = mussv(m, blk)
+    res = mussv(m, blk, scalings="split")
     exact = abs(np.vdot(b[:2], a[:2])) + np.linalg.norm(a[2:]) * np.linalg.norm(b[2:])
     split = np.sum(np.abs(a[:2] * b[:2])) + np.linalg.norm(a[2:]) * np.linalg.norm(b[2:])
     assert res.lower == pytest.approx(exact, rel=1e-8)
     assert res.upper == pytest.approx(split, rel=1e-5)
     assert res.upper >= exact * (1 - 1e-9)
     _check_certificate(m, res, BlockStructure.from_blk(blk))
+    full = mussv(m, blk)
+    assert full.upper == pytest.approx(exact, rel=1e-3)
+    assert full.upper >= exact * (1 - 1e-9)
+    assert full.split_upper == pytest.approx(split, rel=1e-5)
 
 
 def _real_mu_brute_force(m: np.ndarray) -> float:
