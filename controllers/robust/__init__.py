@@ -1,10 +1,11 @@
-"""Robust-control toolkit: LFT models, mu bounds, verified H-inf synthesis, D-K iteration.
+"""Robust-control toolkit: LFT models, mu bounds, verified H-inf synthesis, D-K and D-G-K.
 
 Built on SLICOT through slycot; see ``docs/robust-synthesis.md``. The toolkit stands alone:
 it imports nothing of the rest of the project (``tests/robust/test_standalone.py``).
 """
 
 from controllers.robust.blocks import Block, BlockStructure
+from controllers.robust.dgk import dgk
 from controllers.robust.dk import MusynIteration, MusynResult, musyn
 from controllers.robust.errors import RobustControlError, RobustError, SynthesisError
 from controllers.robust.freqresp import default_grid, freqresp_batch
@@ -32,6 +33,7 @@ __all__ = [
     "balance_minimize",
     "balred",
     "default_grid",
+    "dgk",
     "freqresp_batch",
     "hinf_norm",
     "hinfsyn_verified",

@@ -1,0 +1,79 @@
+"""Mixed-mu synthesis (D-G-K) on a plant with two real parameters, checked by gridding.
+
+``G(s) = k / (s + a)`` with ``k, a = 1 +- 50 %`` (``examples.real_parameter_plant``). The complex
+D-K controller (real parameters covered by complex blocks) is the start; D-G-K must lower the
+mixed mu, and at the peak frequency a grid over the real parameters must land between the
+bounds: for real ``delta`` on a grid, ``mu >= 1/t`` as soon as
+``t sigma_max(F_u(M, t diag(delta))) >= 1`` (the full performance block closes the loop).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.robust.blocks import BlockStructure
+from controllers.robust.dgk import certified_mixed_mu, dgk
+from controllers.robust.dk import MusynResult, musyn
+from controllers.robust.examples import REAL_PARAMETER_BLK, real_parameter_plant
+from controllers.robust.freqresp import freqresp_batch
+from controllers.robust.lft import lft_upper
+from controllers.robust.mu import mussv
+from controllers.robust.ss_utils import is_stable
+
+COMPLEX_BLK = [[1, 0], [1, 0], [1, 2]]
+
+
+@pytest.fixture(scope="module")
+def designs() -> tuple[MusynResult, MusynResult]:
+    p = real_parameter_plant()
+    dk_res = musyn(p, 1, 1, COMPLEX_BLK, verbose=False)
+    return dk_res, dgk(p, 1, 1, REAL_PARAMETER_BLK, omega=dk_res.omega, fit_order=1,
+                       start=dk_res)
+
+
+def _gridded_mu(m: np.ndarray, n: int = 41) -> float:
+    """Largest 1/t with t sigma(F_u(M, t diag(delta))) >= 1 for some delta on the grid."""
+    grid = np.linspace(-1.0, 1.0, n)
+    deltas = np.array([np.diag([x, y]) for x in grid for y in grid])  # (n^2, 2, 2)
+
+    def hit(t: float) -> bool:
+        inner = np.eye(2) - m[:2, :2] @ (t * deltas)
+        if np.any(np.linalg.cond(inner) > 1e12):
+            return True  # the real loop alone is singular
+        fu = m[2:, 2:] + m[2:, :2] @ (t * deltas) @ np.linalg.solve(inner, m[:2, 2:])
+        return bool(np.any(t * np.linalg.norm(fu, 2, axis=(-2, -1)) >= 1.0))
+
+    lo, hi = 1e-3, 1e3  # t: hit(hi) holds, hit(lo) does not
+    for _ in range(40):
+        mid = np.sqrt(lo * hi)
+        lo, hi = (lo, mid) if hit(mid) else (mid, hi)
+    return 1.0 / hi
+
+
+def test_dgk_beats_the_complex_dk_controller(designs) -> None:
+    dk_res, dgk_res = designs
+    p = real_parameter_plant()
+    structure = BlockStructure.from_blk(REAL_PARAMETER_BLK)
+    mixed_dk, _ = certified_mixed_mu(p.lft(dk_res.K, nu=1, ny=1), structure, dgk_res.omega)
+    assert dgk_res.mu_peak <= mixed_dk * 0.97  # real parameters scaled as real pay off
+    assert dgk_res.mu_peak <= dgk_res.gamma * (1 + 1e-6)  # the K step's beta bounds mu
+    assert dgk_res.history[0].mu_upper == pytest.approx(mixed_dk, rel=1e-3)  # starts from D-K
+    cl = p.lft(dgk_res.K, nu=1, ny=1)
+    for da in (-1.0, 1.0):  # mu < 1: stable at every parameter corner
+        for dkk in (-1.0, 1.0):
+            assert is_stable(lft_upper(cl, np.diag([da, dkk])))
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_gridded_worst_case_agrees_with_the_bounds(designs, which: int) -> None:
+    res = designs[which]
+    p = real_parameter_plant()
+    cl = p.lft(res.K, nu=1, ny=1)
+    w = np.asarray(res.omega)
+    b = mussv(freqresp_batch(cl, w), REAL_PARAMETER_BLK, w)
+    k = int(np.argmax(b.upper))
+    m = freqresp_batch(cl, w[k : k + 1])[0]
+    grid = _gridded_mu(m)
+    assert grid <= b.upper[k] * (1 + 1e-6)  # a grid point is one structured Delta
+    assert grid >= b.lower[k] * 0.98  # and the grid reaches the certified lower bound
