@@ -47,6 +47,10 @@ def _running(values: Sequence[float | None], sign: float) -> list[float | None]:
     return out
 
 
+def _difference(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else a - b
+
+
 def result_dict(result: FalsifyResult, out: Path) -> dict[str, Any]:
     """Plain data of a search (JSON-ready)."""
     sign = OBJECTIVES[result.objective][1]
@@ -69,9 +73,8 @@ def result_dict(result: FalsifyResult, out: Path) -> dict[str, Any]:
         "worst": {"index": result.worst.index, "source": result.worst.source,
                   "values": result.worst.values, "batched_objective": result.worst.objective,
                   "objective": result.replay_objective, "failure": result.worst.failure,
-                  "batch_minus_replay": (None if None in (result.worst.objective,
-                                                          result.replay_objective)
-                                         else result.worst.objective - result.replay_objective),
+                  "batch_minus_replay": _difference(result.worst.objective,
+                                                    result.replay_objective),
                   "metrics": result.replay_metrics},
         "worst_of_search": worst_search,
         "nominal_objective": next(e.objective for e in result.evaluations

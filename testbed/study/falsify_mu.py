@@ -48,8 +48,9 @@ def worst_delta(design: str) -> dict[str, Any] | None:
     if blk[0] != [3, 3] or len(blk) < 2:
         return None
     bounds = mussv(stored["N"], blk, omega=omega)
-    k = int(np.argmax(bounds.lower))
-    mu_l = float(bounds.lower[k])
+    lower = np.asarray(bounds.lower)
+    k = int(np.argmax(lower))
+    mu_l = float(lower[k])
     delta_p = np.asarray(bounds.delta[k][:3, :3])
     w_i = freqresp_batch(stored["P"], omega[k:k + 1])[0][:3, -stored["ncon"]:]
     return {"design": design, "mu_upper_peak": float(bounds.peak), "certified":

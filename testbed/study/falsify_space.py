@@ -129,8 +129,9 @@ class SearchSpace:
         dist = b.disturbance
         return dataclasses.replace(
             b, name=name,
-            uncertainty=dataclasses.replace(b.uncertainty, mode="fixed", mass_scale=tuple(v[:3]),
-                                            inertia_scale=tuple(v[3:6])),
+            uncertainty=dataclasses.replace(b.uncertainty, mode="fixed",
+                                            mass_scale=(v[0], v[1], v[2]),
+                                            inertia_scale=(v[3], v[4], v[5])),
             obstacle=dataclasses.replace(b.obstacle, belief_error_std_m=0.0,
                                          belief_offset_m=tuple(offset)),
             disturbance=dataclasses.replace(
