@@ -5,7 +5,7 @@ it imports nothing of the rest of the project (``tests/robust/test_standalone.py
 """
 
 from controllers.robust.blocks import Block, BlockStructure
-from controllers.robust.dgk import dgk
+from controllers.robust.dgk_synth import dgk
 from controllers.robust.dk import MusynIteration, MusynResult, musyn
 from controllers.robust.errors import RobustControlError, RobustError, SynthesisError
 from controllers.robust.freqresp import default_grid, freqresp_batch

@@ -40,6 +40,7 @@ __all__ = ["certified_mixed_mu", "dgk", "scaled_mixed_plant"]
 
 _PEAK_WEIGHT = 8.0  # G fit weight (mu / peak)^this: the G scaling matters near the peak
 _BETA_STEPS = 7  # bisection steps on beta per K step
+_BETA_RAISES = 3  # tries of beta = 1.02, 1.07, 1.12 times the peak until one is feasible
 _FULL_BAND = 0.9  # full scalings where the split bound is within this factor of its peak
 
 
@@ -188,7 +189,7 @@ def _k_step(p: control.StateSpace, nmeas: int, ncon: int, structure: BlockStruct
             return None
 
     lo, hi, found = 0.7 * peak, 1.02 * peak, None
-    for _ in range(3):  # a feasible beta first (the fits cost a little)
+    for _ in range(_BETA_RAISES):  # a feasible beta first (the fits cost a little)
         found = attempt(hi)
         if found is not None:
             break

@@ -1,4 +1,4 @@
-"""G scalings of the D-G-K iteration (:mod:`controllers.robust.dgk`): fit, spectral factors.
+"""G scalings of the D-G-K iteration (:mod:`controllers.robust.dgk_synth`): fit, spectral factors.
 
 The mixed-mu bound (Fan, Tits & Doyle 1991) in Young's form: ``mu(M) <= beta`` when, with
 ``D > 0`` and ``G`` real diagonal on the real scalars,

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from controllers.robust.blocks import BlockStructure
-from controllers.robust.dgk import certified_mixed_mu, dgk
+from controllers.robust.dgk_synth import certified_mixed_mu, dgk
 from controllers.robust.dk import MusynResult, musyn
 from controllers.robust.examples import REAL_PARAMETER_BLK, real_parameter_plant
 from controllers.robust.freqresp import freqresp_batch
