@@ -7,7 +7,8 @@ regime's designs (``paper``) live in ``controllers/synthesized/`` itself, every 
 carries its regime: an LTI design reads it from its sidecar (``"regime"``; a sidecar written
 before regimes existed records none and means :data:`LEGACY_REGIME`), a cascade or an MPC built
 here is tagged with :func:`tag`. Controllers that read no stored design (PD, CTC, PD + CBF) have
-none and run in any regime at their own command level.
+none and run in any regime at their own command level. A torque-level (acceleration) design
+runs through the nominal inverse dynamics (:mod:`controllers.torque_outer`).
 
 The functions take the root folder (``controllers.registry.SYNTHESIZED_DIR``) as an argument, so
 this module does not import the registry (the registry imports it).
@@ -16,6 +17,7 @@ this module does not import the registry (the registry imports it).
 from __future__ import annotations
 
 import functools
+import json
 from collections.abc import Callable
 from pathlib import Path
 
@@ -25,6 +27,7 @@ from controllers.lti import LTIController
 from controllers.lti_spec import LTISpec, load_lti
 from controllers.mpc import MPC
 from controllers.mpc_store import PREDICTION_MODEL_FILE, load_prediction_model
+from controllers.torque_outer import lti_controller
 from testbed.errors import ControllerError
 
 #: The regime of a stored controller that records none (the paper's: the only one before).
@@ -63,8 +66,8 @@ def _designs(directory: Path) -> list[str]:
                   if "." not in p.stem and p.with_suffix(".json").is_file())
 
 
-def _lti(path: Path) -> LTIController:
-    return LTIController(load_lti(path))
+def _lti(path: Path) -> Controller:
+    return lti_controller(load_lti(path))
 
 
 def _mpc(path: Path) -> MPC:
@@ -72,7 +75,16 @@ def _mpc(path: Path) -> MPC:
 
 
 def _mu_cbf(path: Path, anti_windup: bool, name: str) -> CBFFilter:
-    return CBFFilter(_lti(path), anti_windup=anti_windup, name=name)
+    return CBFFilter(LTIController(load_lti(path)), anti_windup=anti_windup, name=name)
+
+
+def _velocity_level(side: Path) -> bool:
+    """Whether the sidecar ``side`` is of a velocity-level design (the CBF cascade needs one)."""
+    try:
+        return bool(json.loads(side.read_text(encoding="utf-8")).get("command_level")
+                    == "velocity")
+    except (OSError, ValueError):
+        return False
 
 
 def _makers(directory: Path) -> dict[str, Callable[[], Controller]]:
@@ -81,7 +93,7 @@ def _makers(directory: Path) -> dict[str, Callable[[], Controller]]:
         name: functools.partial(_lti, directory / f"{name}.npz") for name in _designs(directory)}
     if (directory / PREDICTION_MODEL_FILE).is_file():
         makers["mpc"] = functools.partial(_mpc, directory / PREDICTION_MODEL_FILE)
-    if "mu" in makers:
+    if "mu" in makers and _velocity_level(directory / "mu.json"):
         for name, aw in (("mu_cbf", False), ("mu_cbf_aw", True)):
             makers[name] = functools.partial(_mu_cbf, directory / "mu.npz", aw, name)
     return makers

@@ -22,6 +22,7 @@ from controllers.mpc import MPC
 from controllers.mpc_store import PREDICTION_MODEL_FILE, load_prediction_model
 from controllers.mpc_task import DEFAULT_TASK_SCALE, DEFAULT_TASK_WEIGHT
 from controllers.regime_store import LEGACY_REGIME, STORED_BUILTINS, regime_controller, tag
+from controllers.torque_outer import lti_controller
 from testbed.errors import ControllerError
 
 #: Where synthesized controllers (NAME.npz + NAME.json) and the MPC model are looked up.
@@ -119,7 +120,7 @@ def make_controller(name_or_path: str) -> Controller:
         controller = BUILTIN[name_or_path]()
         return tag(controller, LEGACY_REGIME) if name_or_path in STORED_BUILTINS else controller
     if name_or_path.endswith((".npz", ".json")):
-        return LTIController(load_lti(name_or_path))
+        return lti_controller(load_lti(name_or_path))  # an acceleration design: torque_outer
     if name_or_path.endswith(".mat"):
         return LTIController(load_mat(name_or_path))
     if (SYNTHESIZED_DIR / f"{name_or_path}.npz").is_file():

@@ -23,7 +23,7 @@ from typing import Any  # noqa: E402
 from controllers.robust.errors import RobustError  # noqa: E402
 from testbed.campaign import cli as campaign_cli  # noqa: E402
 from testbed.errors import TestbedError  # noqa: E402
-from testbed.study import falsify_cli, frontier_cli, reproduce  # noqa: E402
+from testbed.study import falsify_cli, frontier_cli, regimes_cli, reproduce  # noqa: E402
 
 #: Metrics shown in the printed table, with their display unit and scale.
 _TABLE: tuple[tuple[str, str, float], ...] = (
@@ -75,32 +75,6 @@ def _scenario_options(parser: argparse.ArgumentParser) -> None:
                         "--set mass_scale=[1.2,1.2,1.2] --set duration=3")
 
 
-def _force_option(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--force", action="store_true",
-                        help="run stored designs of another regime than the scenario's "
-                        "(docs/regimes.md)")
-
-
-def _regime_gate(scenario: Any, names: Sequence[str], force: bool) -> list[str]:
-    """The names resolved to the scenario's regime; another regime's design refused unless force."""
-    from testbed.runner.regime import regime_gate
-
-    resolved, notes = regime_gate(scenario, names, force=force)
-    print(*notes, sep="\n", file=sys.stderr, end="\n" if notes else "")
-    return resolved
-
-
-def _montecarlo_gate(args: argparse.Namespace) -> None:
-    """``montecarlo`` with a scenario and named controllers: :func:`_regime_gate` first."""
-    from controllers.registry import controller_names
-
-    if args.command != "montecarlo" or not (args.scenario or args.scenario_file) or (
-            not args.controllers):
-        return
-    names = controller_names() if args.controllers == "all" else args.controllers.split(",")
-    args.controllers = ",".join(_regime_gate(_resolve(args), names, args.force))
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m testbed", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -118,11 +92,12 @@ def _parser() -> argparse.ArgumentParser:
                      "CBF filter or MPC (controllers/knobs.py)")
     run.add_argument("--out", type=Path, default=None, help="directory for metrics.json")
     run.add_argument("--video", type=Path, default=None, help="write an mp4 of the run here")
-    _force_option(run)
+    regimes_cli.force_option(run)
     syn = sub.add_parser("synthesize", help="identify the plant and synthesize the LTI designs")
     syn.add_argument("--only", default=None, help="one design (hinf, mu, dsa_mu, dsa_mu_literal)")
     syn.add_argument("--out", type=Path, default=None,
-                     help="directory (default: controllers/synthesized)")
+                     help="directory (default: controllers/synthesized[/REGIME])")
+    regimes_cli.synthesize_options(syn)
     ana = sub.add_parser("analyze", help="Table III and Fig. 8 of the stored designs")
     ana.add_argument("--out", type=Path, default=Path("results"), help="output directory")
     cmp = sub.add_parser("compare", help="the Sec. V study: Tables II, IV, V and the claims ledger")
@@ -138,13 +113,14 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--workers", type=campaign_cli.positive_int, default=None,
                      help="process-pool size")
     cmp.add_argument("--no-progress", action="store_true", help="no progress bar")
-    _force_option(cmp)
+    regimes_cli.force_option(cmp)
     show = sub.add_parser("show", help="print the fully resolved scenario")
     _scenario_options(show)
     show.add_argument("--json", action="store_true", help="as JSON (Scenario.to_dict())")
     campaign_cli.add_commands(sub)
-    _force_option(sub.choices["montecarlo"])
+    regimes_cli.force_option(sub.choices["montecarlo"])
     frontier_cli.add_command(sub, _scenario_options)
+    regimes_cli.add_sweep_command(sub, _scenario_options)
     falsify_cli.add_command(sub, _scenario_options)
     reproduce.add_command(sub)
     return parser
@@ -180,7 +156,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from testbed.runner import simulate
     scenario = _resolve(args)
     names = controller_names() if args.controller == "all" else args.controller.split(",")
-    names = _regime_gate(scenario, names, args.force)
+    names = regimes_cli.gate(scenario, names, args.force)
     controllers = [_with_knob(make_controller(n.strip()), args.margin)
                    for n in names]  # fail before running anything
     if args.video is not None and len(controllers) != 1:
@@ -220,7 +196,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     scenario = _resolve(args)
     names = PAPER_CONTROLLERS if args.controllers is None else tuple(
         n.strip() for n in args.controllers.split(",") if n.strip())
-    names = tuple(_regime_gate(scenario, names, args.force))
+    names = tuple(regimes_cli.gate(scenario, names, args.force))
     result = run_study(scenario, names, args.out, runs=args.runs, seed=args.seed,
                        workers=args.workers, progress=not args.no_progress)
     verdicts = [e["verdict"] for e in result["ledger"]]
@@ -247,7 +223,7 @@ def _cmd_synthesize(args: argparse.Namespace) -> int:
     from testbed.design.designs import DESIGNS, synthesize_all
 
     names = DESIGNS if args.only is None else (args.only,)
-    timings = synthesize_all(names, args.out)
+    timings = regimes_cli.synthesize(args, _resolve) or synthesize_all(names, args.out)
     print("wall time [s]: " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items()))
     return 0
 
@@ -265,7 +241,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = _parser().parse_args(argv)
     try:
-        _montecarlo_gate(args)
+        regimes_cli.montecarlo_gate(args, _resolve)
+        if (status := regimes_cli.run_sweep_command(args, _resolve)) is not None:
+            return status
         for module in (campaign_cli, frontier_cli, falsify_cli, reproduce):
             if (status := module.run_command(args)) is not None:
                 return status

@@ -25,7 +25,12 @@ from controllers.robust.errors import SynthesisError
 from controllers.robust.lft import lft_lower
 from controllers.robust.ucover import UcoverResult, ucover
 from testbed.arm.model import CONTROL_PERIOD_S
-from testbed.design.identify import collect_data, identify_outer_loop, plant_hash
+from testbed.design.identify import (
+    collect_data,
+    identification_scenario,
+    identify_outer_loop,
+    plant_hash,
+)
 from testbed.design.plants import (
     BarrierLinearization,
     GeneralizedPlant,
@@ -45,6 +50,7 @@ from testbed.design.uncertainty import (
     to_continuous,
 )
 from testbed.scenarios import SCENARIOS, Scenario
+from testbed.scenarios.regime import regime_name
 
 DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu", "dsa_mu_literal", "dsa_mu_task")
 #: The designs whose controller also reads the safety signal.
@@ -95,7 +101,7 @@ class DesignContext:
 def prepare(scenario: Scenario | None = None) -> DesignContext:
     """Identify the plant, cover the +-20 % family, linearize the barrier."""
     scenario = scenario or SCENARIOS.get("paper")
-    plant_d = identify_outer_loop(collect_data())
+    plant_d = identify_outer_loop(collect_data(identification_scenario(scenario)))
     family = plant_family(plant_d, scenario, COVER_GRID, spread=scenario.uncertainty.spread)
     cover = ucover(family.nominal, family.responses, COVER_GRID, order=COVER_ORDER, side="input")
     return DesignContext(
@@ -173,7 +179,8 @@ def synthesize(name: str, ctx: DesignContext, cfg: DesignConfig | None = None,
     spec = LTISpec(
         A=kd.A, B=kd.B, C=kd.C, D=kd.D, dt=CONTROL_PERIOD_S, name=name,
         command_level="velocity", inputs=inputs, feedforward="reference_velocity",
-        input_params=params, metadata={"plant_hash": ctx.plant_hash, "synthesis": _jsonable(info)},
+        input_params=params, metadata={"plant_hash": ctx.plant_hash, "synthesis": _jsonable(info),
+                                       "regime": regime_name(ctx.scenario)},
     )
     closed = lft_lower(gp.P, k)
     return Design(name=name, generalized=gp, K=k, spec=spec, closed_loop=closed, omega=omega,

@@ -29,7 +29,7 @@ import numpy as np
 
 from controllers.base import Controller, ControllerContext, Observation
 from controllers.robust.errors import SynthesisError
-from testbed.arm.model import CONTROL_PERIOD_S, substeps
+from testbed.arm.model import CONTROL_PERIOD_S, actuator_ids, substeps
 from testbed.arm.reference import sample_trajectory
 from testbed.arm.types import Array
 from testbed.runner import simulate
@@ -92,6 +92,16 @@ class IdentificationData:
     t: Array
     du: Array
     increment: Array
+
+
+def identification_scenario(scenario: Scenario) -> Scenario:
+    """What is identified for ``scenario``'s regime: ``nominal`` with its actuation and path.
+
+    The servo gains, the command level and the lap time are the regime's (docs/regimes.md);
+    masses, disturbance and noise stay nominal, as in Sec. III-C.
+    """
+    return dataclasses.replace(SCENARIOS.get("nominal"), actuation=scenario.actuation,
+                               path=scenario.path)
 
 
 def collect_data(
@@ -161,6 +171,10 @@ def linearize_outer_loop(
 ) -> control.StateSpace:
     """MuJoCo's linearization of u -> q over one control period at the reference point t.
 
+    u is the command of the scenario's level (``actuation.level``): the servos' velocity
+    command, or at the torque level the motors' torque, set to the reference's inverse
+    dynamics (the operating point).
+
     ``mjd_transitionFD`` (centred differences) gives one physics step x+ = A x + B u with
     x = [q; qdot]; the control period holds u over ``substeps`` steps, so
     A_T = A^n, B_T = (A^(n-1) + ... + I) B. Optional mass/inertia factors linearize a
@@ -172,19 +186,26 @@ def linearize_outer_loop(
         realization = dataclasses.replace(realization, mass_scale=np.asarray(mass_scale))
     if inertia_scale is not None:
         realization = dataclasses.replace(realization, inertia_scale=np.asarray(inertia_scale))
-    model = make_plant(base, realization, "velocity")
+    level = base.actuation.level
+    model = make_plant(base, realization, level)
     data = mujoco.MjData(model)
     traj = sample_trajectory(base.path, CONTROL_PERIOD_S, max(t + 0.01, 0.01))
     k = int(round(t / CONTROL_PERIOD_S))
     data.qpos[:] = traj.q[k] if q is None else q
     data.qvel[:] = traj.qdot[k]
-    data.ctrl[:3] = traj.qdot[k]
+    acts = actuator_ids(model, level)
+    if level == "velocity":
+        data.ctrl[acts] = traj.qdot[k]
+    else:  # the torque that holds the reference's acceleration (inverse dynamics)
+        data.qacc[:] = traj.qddot[k]
+        mujoco.mj_inverse(model, data)
+        data.ctrl[acts] = data.qfrc_inverse
     mujoco.mj_forward(model, data)
     nx = 2 * model.nv
     a = np.zeros((nx, nx))
     b = np.zeros((nx, model.nu))
     mujoco.mjd_transitionFD(model, data, 1e-6, True, a, b, None, None)
-    b = b[:, :3]
+    b = b[:, acts]
     a_t, b_t = np.eye(nx), np.zeros((nx, 3))
     for _ in range(substeps(model)):
         a_t, b_t = a @ a_t, a @ b_t + b

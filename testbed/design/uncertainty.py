@@ -16,6 +16,7 @@ max ||g(q) - g(q_0)|| / ||g(q_0)|| over the arc where the safety signal can be a
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import control as ct
@@ -66,8 +67,13 @@ class PlantFamily:
 
 
 def plant_family(nominal: ct.StateSpace, scenario: Scenario, omega: Array,
-                 spread: float = 0.2, seed: int = 0) -> PlantFamily:
-    """Linearize the +-``spread`` mass/inertia family along the path, relative to ``nominal``."""
+                 spread: float = 0.2, seed: int = 0,
+                 linearize: Callable[..., ct.StateSpace] = linearize_outer_loop) -> PlantFamily:
+    """Linearize the +-``spread`` mass/inertia family along the path, relative to ``nominal``.
+
+    ``linearize(scenario, t, mass_scale=..., inertia_scale=...)`` is MuJoCo's linearization of
+    the design plant (default: the servo-level outer loop).
+    """
     rng = np.random.default_rng(seed)
     g0 = freqresp_batch(nominal, omega)
     corners = [np.array(c) for c in itertools.product([1 - spread, 1 + spread], repeat=3)]
@@ -78,7 +84,7 @@ def plant_family(nominal: ct.StateSpace, scenario: Scenario, omega: Array,
             for _ in range(FAMILY_RANDOM)
         ]
         for mass, inertia in samples:
-            lin = linearize_outer_loop(scenario, t, mass_scale=mass, inertia_scale=inertia)
+            lin = linearize(scenario, t, mass_scale=mass, inertia_scale=inertia)
             responses.append(freqresp_batch(lin, omega))
             labels.append(f"t={t:.1f}s mass={np.round(mass, 3).tolist()} "
                           f"inertia={np.round(inertia, 3).tolist()}")
