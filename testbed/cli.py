@@ -112,6 +112,9 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--out", type=Path, default=Path("out/compare"), help="output directory")
     cmp.add_argument("--workers", type=campaign_cli.positive_int, default=None,
                      help="process-pool size")
+    cmp.add_argument("--frontier", type=Path, default=None, metavar="DIR",
+                     help="a matched-safety sweep of the same scenario (DIR/frontier.json of "
+                     "`frontier`): the ledger then judges the claims at matched safety")
     cmp.add_argument("--no-progress", action="store_true", help="no progress bar")
     regimes_cli.force_option(cmp)
     show = sub.add_parser("show", help="print the fully resolved scenario")
@@ -192,13 +195,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from testbed.study.compare import PAPER_CONTROLLERS, run_study
+    from testbed.study.frontier_files import read_frontier
 
     scenario = _resolve(args)
     names = PAPER_CONTROLLERS if args.controllers is None else tuple(
         n.strip() for n in args.controllers.split(",") if n.strip())
     names = tuple(regimes_cli.gate(scenario, names, args.force))
+    frontier = None if args.frontier is None else read_frontier(args.frontier, scenario)
     result = run_study(scenario, names, args.out, runs=args.runs, seed=args.seed,
-                       workers=args.workers, progress=not args.no_progress)
+                       workers=args.workers, progress=not args.no_progress, frontier=frontier)
     verdicts = [e["verdict"] for e in result["ledger"]]
     print(f"scenario {scenario.name}: {len(verdicts)} claims, "
           + ", ".join(f"{v} {verdicts.count(v)}" for v in ("holds", "does not hold",

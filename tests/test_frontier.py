@@ -29,8 +29,8 @@ def frontier(scenario):
 
 def test_the_frontier_is_reproducible_under_its_seed(scenario, frontier, tmp_path) -> None:
     again = run_frontier(scenario, ["pd_repulsive", "pd_cbf"], 3, seed=4, grids=GRIDS)
-    a = write_frontier(frontier, tmp_path / "a")
-    b = write_frontier(again, tmp_path / "b")
+    a, _ = write_frontier(frontier, tmp_path / "a")
+    b, _ = write_frontier(again, tmp_path / "b")
     assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
     assert (tmp_path / "a" / "frontier.png").stat().st_size > 10_000
     other = run_frontier(scenario, ["pd_cbf"], 3, seed=5, grids=GRIDS)
@@ -136,7 +136,8 @@ def test_a_stored_frontier_is_read_back_only_for_its_own_scenario(frontier, scen
     from testbed.errors import TestbedError
     from testbed.study.frontier_files import read_frontier
 
-    written = write_frontier(frontier, tmp_path)
+    written, files = write_frontier(frontier, tmp_path)
+    assert files["png"].is_file() and files["svg"].is_file()
     back = read_frontier(tmp_path, scenario)
     assert back["matched_zero"][0]["controller"] == written["matched_zero"][0]["controller"]
     with pytest.raises(TestbedError, match="swept on scenario"):

@@ -37,9 +37,9 @@ from testbed.study.reproduce import (
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "docs" / "reference-report"
-FIGURES = ("fig2_paths", "fig3_safe_set", "fig7_barrier", "fig8_mu_bounds", "fig9_torque",
-           "fig10_tracking_error", "mc_histograms")
-TABLES = ("ledger", "table2", "table3", "table4", "table5", "table5_paper", "scenarios")
+FIGURES = ("frontier", "fig2_paths", "fig3_safe_set", "fig7_barrier", "fig8_mu_bounds",
+           "fig9_torque", "fig10_tracking_error", "mc_histograms")
+TABLES = ("matched", "ledger", "table2", "table3", "table4", "table5", "table5_paper", "scenarios")
 QUICK_ARGS = ("--runs", "20", "--quick", "--no-progress")
 _CACHE: dict[str, Reproduction] = {}
 
@@ -112,7 +112,8 @@ def test_every_figure_video_and_table_is_written(quick: Reproduction) -> None:
     assert (out / "videos" / f"{quick.scenario.name}_side_by_side.mp4").stat().st_size > 1000
     for rel in ("comparison/comparison.md", "comparison/comparison.json",
                 "robustness/robustness.md", "robustness/robustness.json", "numbers.json",
-                "reproduce.json", "report.json", "formulation.md", "figures/metrics.json"):
+                "reproduce.json", "report.json", "formulation.md", "figures/metrics.json",
+                "frontier/frontier.md", "frontier/frontier.json"):
         assert (out / rel).stat().st_size > 100, rel
     context = json.loads((out / "report.json").read_text())
     by_id = {t["id"]: t for t in context["tables"]}
@@ -125,12 +126,15 @@ def test_every_figure_video_and_table_is_written(quick: Reproduction) -> None:
     assert len(by_id["ledger"]["rows"]) == len(_comparison(quick)["ledger"])
     for key in ("stages_s", "versions", "machine"):
         assert context[key]
-    for stage in ("synthesis", "scenarios", "comparison", "analysis", "videos", "figures",
-                  "report", "total"):
+    for stage in ("synthesis", "scenarios", "frontier", "comparison", "analysis", "videos",
+                  "figures", "report", "total"):
         assert context["stages_s"][stage] >= 0.0
     for dep in ("mujoco", "numpy", "control", "matplotlib", "pillow"):
         assert context["versions"][dep] not in ("", "not installed"), dep
     assert "QUICK MODE" in page and "Scenario definition" in page
+    # The frontier figure and the matched-safety table open the report.
+    assert page.index('id="frontier"') < page.index('id="matched"') < page.index('id="ledger"')
+    assert any(e["source"] == "at matched safety" for e in _comparison(quick)["ledger"])
 
 
 def test_report_references_only_files_that_exist(quick: Reproduction) -> None:

@@ -75,5 +75,5 @@ def _run(args: argparse.Namespace) -> int:
                             progress=not args.no_progress)
     write_frontier(frontier, args.out)
     print((args.out / FRONTIER_MD).read_text())
-    print(f"written: {args.out}/frontier.json, frontier.md, frontier.png")
+    print(f"written: {args.out}/frontier.json, frontier.md, frontier.png, frontier.svg")
     return 0

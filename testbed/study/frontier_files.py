@@ -19,6 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from testbed.errors import TestbedError  # noqa: E402
 from testbed.study import fmt  # noqa: E402
+from testbed.study.figures.common import FigureFiles, save  # noqa: E402
 from testbed.study.frontier import (  # noqa: E402
     LOW_VIOLATION_RATE,
     SUCCESS_RATIO_TO_IDEAL,
@@ -101,8 +102,8 @@ def markdown(data: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def figure(data: dict[str, Any], path: Path) -> Path:
-    """RMSE against violation rate and against the 0.1 % quantile of min h."""
+def figure(data: dict[str, Any], path: Path) -> FigureFiles:
+    """RMSE against violation rate and against the 0.1 % quantile of min h (PNG and SVG)."""
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
     ideal = data["ideal"]
     for ax, key, scale, label in ((left, "violation_rate", 100, "runs violating h >= 0 [%]"),
@@ -120,20 +121,26 @@ def figure(data: dict[str, Any], path: Path) -> Path:
     left.legend(fontsize=8)
     fig.suptitle(f"Matched safety on {data['scenario']['name']}: {data['runs']} runs per point")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    files = save(fig, path, {"curves": data["curves"], "ideal": ideal}, dpi=110)
     plt.close(fig)
-    return path
+    return files
 
 
-def write_frontier(frontier: Frontier, out: str | Path) -> dict[str, Any]:
-    """Write the three files into ``out``; returns the JSON data."""
+def write_frontier(frontier: Frontier, out: str | Path) -> tuple[dict[str, Any], FigureFiles]:
+    """Write ``frontier.json``, ``frontier.md`` and the figure into ``out``.
+
+    Returns
+    -------
+    (dict, FigureFiles)
+        The JSON data and the figure's files (``frontier.png``, ``frontier.svg``).
+
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    data = frontier_dict(frontier)
-    (out / FRONTIER_JSON).write_text(json.dumps(data, indent=2, default=fmt.jsonable) + "\n")
+    data = json.loads(json.dumps(frontier_dict(frontier), default=fmt.jsonable))
+    (out / FRONTIER_JSON).write_text(json.dumps(data, indent=2) + "\n")
     (out / FRONTIER_MD).write_text(markdown(data) + "\n")
-    figure(data, out / FRONTIER_PNG)
-    return data
+    return data, figure(data, out / FRONTIER_PNG)
 
 
 def read_frontier(out: str | Path, scenario: Any | None = None) -> dict[str, Any]:

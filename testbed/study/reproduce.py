@@ -4,13 +4,16 @@ Stages, in order, each timed (``reproduce.json`` and the report list the wall ti
 
 1. ``synthesis``: only the designs whose files are missing from ``controllers/synthesized/``;
 2. ``scenarios``: every registered scenario, every controller of the study, one seeded run;
-3. ``comparison``: :func:`testbed.study.compare.run_study` on ``paper`` (single runs, robustness,
-   the Monte Carlo of ``--runs`` realizations; Tables II, IV, V and the claims ledger);
-4. ``analysis``: :func:`testbed.design.analysis.analyze` (Table III, Fig. 8);
-5. ``videos``: one mp4 per controller, and the side-by-side mp4 of ``dsa_mu``, ``mu_cbf``,
+3. ``frontier``: the matched-safety sweep on ``paper`` (``--frontier-runs`` seeds per knob
+   value; :mod:`testbed.study.reproduce_frontier`), the table and figure the report leads with;
+4. ``comparison``: :func:`testbed.study.compare.run_study` on ``paper`` (single runs, robustness,
+   the Monte Carlo of ``--runs`` realizations; Tables II, IV, V and the claims ledger, judged
+   also at matched safety on the frontier's data);
+5. ``analysis``: :func:`testbed.design.analysis.analyze` (Table III, Fig. 8);
+6. ``videos``: one mp4 per controller, and the side-by-side mp4 of ``dsa_mu``, ``mu_cbf``,
    ``mu``; the per-controller recordings are the runs the figures are drawn from;
-6. ``figures``: :func:`testbed.study.figures.make_all_figures`;
-7. ``report``: ``index.html`` and ``README.md`` (:mod:`testbed.study.report`).
+7. ``figures``: :func:`testbed.study.figures.make_all_figures`;
+8. ``report``: ``index.html`` and ``README.md`` (:mod:`testbed.study.report`).
 
 ``--quick`` is the small version for tests: every scenario cut to ``QUICK_DURATION_S`` with the
 disturbance moved to 1-2 s (so it still lies inside the run), one timing seed, 160 x 120 videos
@@ -34,8 +37,10 @@ from testbed.campaign.cli import positive_int
 from testbed.errors import ReproduceError
 from testbed.scenarios import Scenario
 from testbed.study.report import write_report
+from testbed.study.reproduce_frontier import frontier_stage
 from testbed.study.reproduction import (
     COMPARISON,
+    DEFAULT_FRONTIER_RUNS,
     DEFAULT_RUNS,
     FIGURES,
     QUICK_DISTURBANCE_S,
@@ -138,7 +143,8 @@ def _comparison(rep: Reproduction) -> None:
     timing = (cfg.seed,) if cfg.quick else None
     extra: dict[str, Any] = {} if timing is None else {"timing_seeds": timing}
     rep.comparison = run_study(rep.scenario, rep.controllers, out, runs=cfg.runs, seed=cfg.seed,
-                               workers=cfg.workers, progress=cfg.progress, **extra)
+                               workers=cfg.workers, progress=cfg.progress,
+                               frontier=rep.frontier or None, **extra)
     for key, value in rep.comparison.get("wall_s", {}).items():
         if key != "total_s":
             rep.stages_s[f"comparison: {key.removesuffix('_s').replace('_', ' ')}"] = value
@@ -187,7 +193,8 @@ def _figures(rep: Reproduction, runs: dict[str, Any]) -> None:
     from testbed.study.figures import make_all_figures
 
     out = rep.config.out / FIGURES
-    rep.figures = dict(make_all_figures(runs, rep.robustness or None, rep.mc_rows or None, out))
+    made = make_all_figures(runs, rep.robustness or None, rep.mc_rows or None, out)
+    rep.figures = {**rep.figures, **made}  # the frontier's (if any) stays first
     (out / "metrics.json").write_text(json.dumps(rep.run_metrics, indent=1) + "\n")
 
 
@@ -211,6 +218,7 @@ def reproduce(config: ReproduceConfig) -> Reproduction:
     start = time.perf_counter()
     _timed(st, "synthesis", lambda: _synthesis(rep), pr)
     _timed(st, "scenarios", lambda: _scenarios(rep), pr)
+    _timed(st, "frontier", lambda: frontier_stage(rep), pr)
     _timed(st, "comparison", lambda: _comparison(rep), pr)
     _timed(st, "analysis", lambda: _analysis(rep), pr)
     runs = _timed(st, "videos", lambda: _videos(rep), pr)
@@ -232,6 +240,9 @@ def add_command(subparsers: Any) -> None:
                    help="report directory (default report/)")
     p.add_argument("--runs", type=positive_int, default=DEFAULT_RUNS,
                    help=f"Monte Carlo runs per controller (default {DEFAULT_RUNS})")
+    p.add_argument("--frontier-runs", type=positive_int, default=DEFAULT_FRONTIER_RUNS,
+                   help=f"seeds per knob value of the matched-safety sweep (default "
+                   f"{DEFAULT_FRONTIER_RUNS}; the reference report: 1000)")
     p.add_argument("--quick", action="store_true",
                    help=f"small and fast: {QUICK_DURATION_S} s runs, 160x120 videos at 10 fps")
     p.add_argument("--fps", type=_positive_float, default=None,
@@ -254,7 +265,8 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
         n.strip() for n in args.controllers.split(",") if n.strip())
     return ReproduceConfig(out=args.out, runs=args.runs, quick=args.quick, fps=args.fps,
                            size=args.size, seed=args.seed, controllers=names,
-                           workers=args.workers, progress=not args.no_progress)
+                           workers=args.workers, progress=not args.no_progress,
+                           frontier_runs=args.frontier_runs)
 
 
 def run_command(args: argparse.Namespace) -> int | None:

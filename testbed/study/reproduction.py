@@ -14,8 +14,14 @@ from typing import Any
 
 from testbed.scenarios import Scenario
 
-#: Monte Carlo runs per controller (Table V: 1000).
-DEFAULT_RUNS = 1000
+#: Monte Carlo runs per controller of the default reproduction (the paper's Table V has 1000:
+#: ``--runs 1000``; the committed reference report states what it used). Chosen with
+#: :data:`DEFAULT_FRONTIER_RUNS` so that ``reproduce`` takes about 10 min on 2 cores.
+DEFAULT_RUNS = 200
+#: Seeds per knob value of the default matched-safety sweep (``--frontier-runs``).
+DEFAULT_FRONTIER_RUNS = 100
+#: Seeds per knob value of the sweep in ``--quick`` mode (in memory, one knob value each).
+QUICK_FRONTIER_RUNS = 3
 #: Length of every scenario in ``--quick`` mode [s] (covers the obstacle arc, 1.54-2.46 s).
 QUICK_DURATION_S = 2.5
 #: Disturbance window in ``--quick`` mode [s], and the settling window after it.
@@ -26,6 +32,7 @@ DEFAULT_FPS, QUICK_FPS = 30.0, 10.0
 DEFAULT_SIZE, QUICK_SIZE = (640, 480), (160, 120)
 #: Subdirectories of the report.
 FIGURES, VIDEOS, COMPARISON, ROBUSTNESS = "figures", "videos", "comparison", "robustness"
+FRONTIER = "frontier"
 
 
 @dataclass(frozen=True)
@@ -52,6 +59,9 @@ class ReproduceConfig:
         Monte Carlo process-pool size.
     progress : bool
         Progress output on stderr.
+    frontier_runs : int
+        Seeds per knob value of the matched-safety sweep (``--quick``: at most
+        :data:`QUICK_FRONTIER_RUNS`).
 
     """
 
@@ -64,6 +74,7 @@ class ReproduceConfig:
     controllers: tuple[str, ...] | None = None
     workers: int | None = None
     progress: bool = False
+    frontier_runs: int = DEFAULT_FRONTIER_RUNS
 
     @property
     def video_fps(self) -> float:
@@ -113,7 +124,9 @@ class Reproduction:
     run_metrics : dict
         {controller: metrics of the recorded run the figures are drawn from}.
     figures : dict
-        {figure name: :class:`testbed.study.figures.FigureFiles`}.
+        {figure name: :class:`testbed.study.figures.FigureFiles`} (the frontier's first).
+    frontier : dict
+        The matched-safety sweep (:func:`testbed.study.frontier_files.frontier_dict`).
 
     """
 
@@ -129,3 +142,4 @@ class Reproduction:
     videos: dict[str, dict[str, Any]] = field(default_factory=dict)
     run_metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
     figures: dict[str, Any] = field(default_factory=dict)
+    frontier: dict[str, Any] = field(default_factory=dict)

@@ -121,6 +121,7 @@ def numbers(rep: Reproduction) -> dict[str, Any]:
                                              for d in rep.robustness.get("designs", [])]),
         "run_metrics": rep.run_metrics, "figures": figure_summary(rep.figures),
         "videos": rep.videos,
+        "frontier": {k: v for k, v in rep.frontier.items() if k != "provenance"},
     })
 
 

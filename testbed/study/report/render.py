@@ -18,7 +18,7 @@ from testbed.study.fmt import DOES_NOT_HOLD, HOLDS
 from testbed.study.report.layout import LINKED
 
 #: The tables of the context, in the order the report shows them.
-TABLE_ORDER = ("ledger", "table2", "table3", "table4", "table5", "table5_paper",
+TABLE_ORDER = ("matched", "ledger", "table2", "table3", "table4", "table5", "table5_paper",
                "success_sensitivity", "scenarios")
 _CSS = """
 body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;
@@ -33,6 +33,8 @@ font-size:.8em}.note{color:#555;font-size:.9em}.holds{color:#060}.nothold{color:
 """
 _VERDICT_CLASS = {HOLDS: ' class="holds"', DOES_NOT_HOLD: ' class="nothold"'}
 Lines = tuple[list[str], list[str]]
+#: The figure that opens the report, right before the matched-safety table.
+LEAD_FIGURE = "frontier"
 
 
 def _e(text: Any) -> str:
@@ -108,11 +110,14 @@ def _tables(c: Mapping[str, Any]) -> Lines:
     return h, m
 
 
-def _figures(c: Mapping[str, Any], out: Path) -> Lines:
-    """Every figure whose PNG is present (and a link to its SVG if that is)."""
-    h, m = ["<h2>Figures</h2>"], ["## Figures", ""]
+def _figures(c: Mapping[str, Any], out: Path, lead: bool = False) -> Lines:
+    """Every figure whose PNG is present (and a link to its SVG if that is).
+
+    ``lead``: only the frontier figure, which opens the report (the rest: every other one).
+    """
+    h, m = (["<h2>Figures</h2>"], ["## Figures", ""]) if not lead else ([], [])
     for f in c["figures"]:
-        if not _present(out, f["png"]):
+        if not _present(out, f["png"]) or (f["name"] == LEAD_FIGURE) != lead:
             continue
         svg = f' (<a href="{_e(f["svg"])}">SVG</a>)' if _present(out, f["svg"]) else ""
         h.append(f'<figure id="{_e(f["name"])}"><img src="{_e(f["png"])}" alt="{_e(f["title"])}">'
@@ -191,7 +196,8 @@ def render_report(context: Mapping[str, Any], out: str | Path) -> None:
 
     """
     out = Path(out)
-    sections = (_intro(context, out), _tables(context), _figures(context, out),
+    sections = (_intro(context, out), _figures(context, out, lead=True), _tables(context),
+                _figures(context, out),
                 _videos(context, out), _scenario_and_formulation(context, out),
                 _provenance(context))
     h = [line for section, _ in sections for line in section] + ["</body></html>"]

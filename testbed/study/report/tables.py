@@ -156,6 +156,44 @@ def _scenarios(rep: Reproduction) -> Table:
                                   if rep.config.quick else ""))
 
 
+#: What each row of the matched-safety table is (the strongest version, or an ablation).
+ROLES = {"mu_cbf": "the paper's cascade (ablation)", "dsa_mu": "the paper's DSA-mu, our reading "
+         "(ablation)", "mpc": "the paper's MPC baseline", "mu_cbf_aw": "strongest cascade: "
+         "anti-windup", "dsa_mu_task": "strongest DSA-mu: task-space W_p, certified",
+         "mpc_task": "strongest MPC: task-space cost", "mu_proj": "reference governor + CBF "
+         "backstop", "pd_repulsive": "static repulsive law (control experiment)"}
+
+
+def _matched(rep: Reproduction) -> Table | None:
+    """Each design at its smallest knob with zero violations, beside the belief-aware ideal."""
+    data = rep.frontier
+    if not data:
+        return None
+    rows = []
+    for row in data["matched_zero"]:
+        p, name = row["point"], row["controller"]
+        if p is None:
+            rows.append([name, ROLES.get(name, ""), "none of its grid", "", "", "", "", ""])
+            continue
+        rows.append([name, ROLES.get(name, ""), f"{row['knob']} = {_f(p['margin_m'], 1e3)}",
+                     _f(p["rmse_m"], 1e3), _f(p["window_rmse_m"], 1e3),
+                     _f(p["max_error_m"], 1e3), _f(row["ratio_to_ideal"]),
+                     _f(row.get("success_rate_vs_ideal"), 100)])
+    margin = data["ideal_smallest_safe_margin_m"]
+    ideal = next((r["ideal"] for r in data["matched_zero"] if r["ideal"]), None)
+    return _table("matched", f"Matched safety: each design at its smallest knob value with zero "
+                  f"violations in {data['runs']} runs", ("controller", "role", "knob [mm]",
+                  "RMSE [mm]", "window RMSE [mm]", "max error [mm]", "ratio to ideal",
+                  "success vs ideal [%]"), rows,
+                  "The same campaign seeds for every design. Violation: min h < 0 at the true "
+                  "obstacle, or a failed run. Ideal: the tracker of the reference projected onto "
+                  "{h_believed >= m}; with no violation on these seeds it needs m = "
+                  f"{_f(margin, 1e3)} mm and has RMSE "
+                  f"{_f(ideal['rmse_m'] if ideal else None, 1e3)} mm. Success vs ideal: "
+                  f"completed, min h >= 0, RMSE <= {data.get('success_ratio_to_ideal', 1.5):g} x "
+                  "the ideal's on the same seed. Knob grid: testbed.study.frontier.PAPER_GRIDS.")
+
+
 def all_tables(rep: Reproduction) -> list[Table]:
     """The claims ledger, Tables II-V (paper beside measured) and the scenario table.
 
@@ -167,9 +205,12 @@ def all_tables(rep: Reproduction) -> list[Table]:
     Returns
     -------
     list of dict
-        Tables ``ledger``, ``table2``, ``table3``, ``table4``, ``table5``, ``table5_paper``,
-        ``success_sensitivity``, ``scenarios``, in that order.
+        Tables ``matched`` (when the reproduction swept the frontier), ``ledger``, ``table2``,
+        ``table3``, ``table4``, ``table5``, ``table5_paper``, ``success_sensitivity``,
+        ``scenarios``, in that order.
 
     """
-    return [_ledger(rep), _table_ii(rep), _table_iii(rep), _table_iv(rep), _table_v(rep),
-            _paper_table_v(), _success_sensitivity(rep), _scenarios(rep)]
+    matched = _matched(rep)
+    return [*([matched] if matched else []), _ledger(rep), _table_ii(rep), _table_iii(rep),
+            _table_iv(rep), _table_v(rep), _paper_table_v(), _success_sensitivity(rep),
+            _scenarios(rep)]
