@@ -1,12 +1,16 @@
-"""Benchmarks of the robust-control toolkit (numbers go to docs/robust-benchmarks.md).
+"""Benchmarks of the robust-control toolkit (numbers go to docs/benchmarks.md).
 
 1. ``mussv`` (upper and lower bound, warm-started AB13MD) on a 10x10 mixed real/complex
    structure over 200 frequencies, against a plain Python loop of raw ``slycot.ab13md`` calls
    on the same matrices; median of ``--repeats`` runs, ratio from the same run.
 2. ``musyn`` on Skogestad & Postlethwaite's distillation robust-performance problem: wall
-   time and final mu peak beside the textbook's D-K numbers.
+   time and final mu peak beside the textbook's D-K numbers; mu and wall time per iteration
+   of the default (log-fit) and the sb10yd D step, 10 iterations each.
+3. Full-scaling ``mussv`` against the split bound on structures with repeated blocks: time per
+   frequency and tightness.
+4. ``dgk`` against complex D-K on the real-parameter plant: time and mixed mu.
 
-Usage: ``python scripts/bench_robust.py [--repeats 5] [--musyn-repeats 3]``.
+Usage: ``python scripts/bench/bench_robust.py [--repeats 5] [--musyn-repeats 3]``.
 """
 
 from __future__ import annotations
@@ -21,14 +25,18 @@ import control
 import numpy as np
 import slycot
 
-from controllers.robust import mussv, musyn
+from controllers.robust import dgk, mussv, musyn
 from controllers.robust.blocks import BlockStructure
-from controllers.robust.examples import distillation_plant
+from controllers.robust.dgk_synth import certified_mixed_mu
+from controllers.robust.examples import REAL_PARAMETER_BLK, distillation_plant, real_parameter_plant
 from controllers.robust.freqresp import freqresp_batch
 
 MIXED_BLK = [[-1, 0], [-1, 0], [1, 0], [1, 0], [2, 2], [4, 4]]  # 10x10 M
 DISTILLATION_BLK = [[1, 0], [1, 0], [2, 2]]
-TEXTBOOK = {"iter1": 1.1798, "iter2": 1.0275, "iter3": 1.0207, "optimal_D": 0.974}
+TEXTBOOK = {"iter1": 1.1798, "iter2": 1.0275, "iter3": 1.0207, "iter9": 0.9975,
+            "optimal_D": 0.974}
+DKPY = "dkpy 0.1.9: 1.038 after 5 iterations in 185 s (docs/benchmarks.md, same problem)"
+REPEATED_BLKS = ([[-2, 0], [2, 0], [2, 2]], [[-3, 0], [1, 0], [2, 2]], [[3, 0], [-1, 0], [-1, 0]])
 
 
 def _median_time(fn: Callable[[], object], repeats: int) -> float:
@@ -98,6 +106,63 @@ def bench_musyn(repeats: int) -> dict[str, object]:
     }
 
 
+def bench_dk_per_iteration() -> dict[str, list[tuple[int, float, float, int, str]]]:
+    """(iteration, mu, cumulative wall time [s], K order, D orders) of both D steps."""
+    out = {}
+    for method in ("log", "sb10yd"):
+        res = musyn(distillation_plant(), 2, 2, DISTILLATION_BLK, max_iter=10, tol=0.0,
+                    fit_method=method, verbose=False)
+        t = np.cumsum([h.seconds for h in res.history])
+        out[method] = [(h.iteration, h.mu_upper, float(t[i]), h.controller_order,
+                        ",".join(map(str, h.fit_orders))) for i, h in enumerate(res.history)]
+    return out
+
+
+def bench_full_scalings(nfreq: int = 10) -> list[dict[str, float]]:
+    """Full-scaling vs split mussv on random stable systems with repeated blocks."""
+    rows = []
+    rng = np.random.default_rng(1)
+    for blk in REPEATED_BLKS:
+        n = BlockStructure.from_blk(blk).m_shape[0]
+        a = rng.standard_normal((6, 6))
+        a -= (np.max(np.linalg.eigvals(a).real) + 0.3) * np.eye(6)
+        sys = control.ss(a, rng.standard_normal((6, n)), rng.standard_normal((n, 6)),
+                         0.5 * rng.standard_normal((n, n)))
+        omega = np.logspace(-1, 1, nfreq)
+        stack = freqresp_batch(sys, omega)
+        t_split = _median_time(lambda s=stack, b=blk, w=omega: mussv(s, b, w, scalings="split"),
+                               3)
+        t0 = time.perf_counter()
+        full = mussv(stack, blk, omega, scalings="full")
+        t_full = time.perf_counter() - t0
+        split = np.asarray(full.split_upper)
+        up, low = np.asarray(full.upper), np.asarray(full.lower)
+        rows.append({"blk": str(blk), "split_ms_per_freq": 1e3 * t_split / nfreq,
+                     "full_ms_per_freq": 1e3 * t_full / nfreq,
+                     "split_peak": float(split.max()), "full_peak": float(up.max()),
+                     "lower_peak": float(low.max()),
+                     "median_tightening": float(np.median((split - up) / split)),
+                     "median_gap_full": float(np.median((up - low) / up))})
+    return rows
+
+
+def bench_dgk() -> dict[str, float]:
+    """Complex D-K then D-G-K on the real-parameter plant; mixed mu of both controllers."""
+    p = real_parameter_plant()
+    structure = BlockStructure.from_blk(REAL_PARAMETER_BLK)
+    t0 = time.perf_counter()
+    dk_res = musyn(p, 1, 1, [[1, 0], [1, 0], [1, 2]], verbose=False)
+    t_dk = time.perf_counter() - t0
+    mixed_dk, _ = certified_mixed_mu(p.lft(dk_res.K, nu=1, ny=1), structure, dk_res.omega)
+    t0 = time.perf_counter()
+    res = dgk(p, 1, 1, REAL_PARAMETER_BLK, omega=dk_res.omega, start=dk_res)
+    t_dgk = time.perf_counter() - t0
+    return {"dk_s": t_dk, "dk_complex_mu": dk_res.mu_peak, "dk_mixed_mu": mixed_dk,
+            "dgk_s": t_dgk, "dgk_mixed_mu": res.mu_peak, "dgk_beta_certified": res.gamma,
+            "dgk_iterations": len(res.history), "dgk_order": res.K.nstates,
+            "dk_order": dk_res.K.nstates}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=7)
@@ -117,7 +182,16 @@ def main() -> None:
     print(f"wall time {r['seconds_median']:.2f} s, mu peak {r['mu_peak']:.4f} "
           f"(certified {r['gamma_certified']:.4f}), {r['iterations']} iterations, best "
           f"{r['best_iteration']}, K order {r['controller_order']}")
-    print(f"mu per iteration {r['mu_per_iteration']}; textbook {TEXTBOOK}")
+    print(f"mu per iteration {r['mu_per_iteration']}; textbook {TEXTBOOK}; {DKPY}")
+    print("## musyn per iteration, 10 iterations, tol 0 (mu, cumulative s, K order, D orders)")
+    for method, rows in bench_dk_per_iteration().items():
+        print(method, " ".join(f"{i}:{mu:.4f}@{t:.1f}s/K{k}/D{d}" for i, mu, t, k, d in rows))
+    print("## mussv full scalings vs split (10 frequencies)")
+    for row in bench_full_scalings():
+        print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                       for k, v in row.items()))
+    print("## dgk vs complex D-K, real-parameter plant")
+    print(" ".join(f"{k}={v:.4g}" for k, v in bench_dgk().items()))
 
 
 if __name__ == "__main__":
