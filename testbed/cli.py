@@ -104,7 +104,7 @@ def _parser() -> argparse.ArgumentParser:
     _scenario_options(cmp)
     cmp.add_argument("--controllers", default=None,
                      help="comma-separated names (default: ctc,mpc,hinf,mu,mu_cbf,dsa_mu,"
-                     "dsa_mu_literal)")
+                     "dsa_mu_literal,dsa_mu_task,mu_cbf_aw,pd_repulsive)")
     cmp.add_argument("--runs", type=campaign_cli.positive_int, default=100,
                      help="Monte Carlo runs (default 100)")
     cmp.add_argument("--seed", type=campaign_cli.seed_int, default=0,
@@ -194,11 +194,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from testbed.study.compare import PAPER_CONTROLLERS, run_study
+    from testbed.study.compare import STUDY_CONTROLLERS, run_study
     from testbed.study.frontier_files import read_frontier
 
     scenario = _resolve(args)
-    names = PAPER_CONTROLLERS if args.controllers is None else tuple(
+    names = STUDY_CONTROLLERS if args.controllers is None else tuple(
         n.strip() for n in args.controllers.split(",") if n.strip())
     names = tuple(regimes_cli.gate(scenario, names, args.force))
     frontier = None if args.frontier is None else read_frontier(args.frontier, scenario)

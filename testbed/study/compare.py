@@ -44,6 +44,10 @@ from testbed.study.smoothness import matched_margins, smoothness
 #: The controllers of Sec. V (CTC, MPC, H-inf, mu, cascaded mu-CBF, DSA-mu) and our ablation.
 PAPER_CONTROLLERS: tuple[str, ...] = ("ctc", "mpc", "hinf", "mu", "mu_cbf", "dsa_mu",
                                       "dsa_mu_literal")
+#: The study's default controllers: the paper's, the strongest DSA-mu and cascade, and the static
+#: repulsive law (a control experiment; ``mpc_task`` and ``mu_proj`` are in the frontier).
+STUDY_CONTROLLERS: tuple[str, ...] = (*PAPER_CONTROLLERS, "dsa_mu_task", "mu_cbf_aw",
+                                      "pd_repulsive")
 #: Success threshold: RMSE < FACTOR * RMSE_safe + settle_band (module docstring).
 SUCCESS_FACTOR = 2.0
 #: The controllers of the noise-free smoothness runs (Fig. 9 claims), those that can be built.

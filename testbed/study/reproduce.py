@@ -202,12 +202,12 @@ def reproduce(config: ReproduceConfig) -> Reproduction:
     """Run every stage and write the report under ``config.out`` (module docstring)."""
     from controllers.registry import make_controller
     from testbed.scenarios import SCENARIOS
-    from testbed.study.compare import PAPER_CONTROLLERS
+    from testbed.study.compare import STUDY_CONTROLLERS
 
     if config.runs < 2:
         raise ReproduceError(f"--runs must be >= 2 (Table V has a standard deviation), "
                              f"got {config.runs}")
-    names = tuple(config.controllers) if config.controllers else PAPER_CONTROLLERS
+    names = tuple(config.controllers) if config.controllers else STUDY_CONTROLLERS
     for name in names:
         make_controller(name)  # unknown names fail before anything runs
     base = SCENARIOS.get("paper")
@@ -251,7 +251,8 @@ def add_command(subparsers: Any) -> None:
                    help="video panel size [px] (default 640x480, quick 160x120)")
     p.add_argument("--seed", type=int, default=0, help="run and campaign seed (default 0)")
     p.add_argument("--controllers", default=None,
-                   help="comma-separated names (default: the paper's, testbed.study.compare)")
+                   help="comma-separated names (default: the study's, "
+                   "testbed.study.compare.STUDY_CONTROLLERS)")
     p.add_argument("--workers", type=positive_int, default=None,
                    help="Monte Carlo process-pool size (>= 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress output")

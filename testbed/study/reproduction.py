@@ -54,7 +54,7 @@ class ReproduceConfig:
     seed : int
         Run and campaign seed.
     controllers : tuple of str or None
-        Controller names; None: the paper's (:data:`testbed.study.compare.PAPER_CONTROLLERS`).
+        Controller names; None: the study's (:data:`testbed.study.compare.STUDY_CONTROLLERS`).
     workers : int or None
         Monte Carlo process-pool size.
     progress : bool
