@@ -18,7 +18,8 @@
   sign-flip vertex search for all-real ones) that certifies every bound: it returns ``Delta`` with
   ``det(I - M Delta) = 0`` to rounding and ``||Delta|| = 1 / lower``. All-real structures add
   an exhaustive vertex and edge (gain) search (:mod:`controllers.robust.mu_real`), which finds
-  the real Delta that the power iteration misses. See ``docs/robust-mu.md``.
+  the real Delta that the power iteration misses; mixed ones a vertex (gain) search near the
+  peak (:mod:`controllers.robust.mu_mixed`). See ``docs/robust-mu.md``.
 
 The bounds live in :mod:`controllers.robust.mu_upper` and :mod:`controllers.robust.mu_lower`;
 this module assembles them into :class:`MuBounds`.
@@ -39,6 +40,7 @@ from controllers.robust.errors import RobustControlError
 from controllers.robust.freqresp import check_omega, default_grid, freqresp_batch
 from controllers.robust.mu_full import full_upper_bounds
 from controllers.robust.mu_lower import lower_bound
+from controllers.robust.mu_mixed import MAX_VERTEX_BLOCKS, mixed_vertex_search
 from controllers.robust.mu_real import real_search
 from controllers.robust.mu_upper import ab13md_bound, upper_bounds
 
@@ -129,6 +131,36 @@ def _as_stack(
     return arr, grid, False
 
 
+_MIXED_BAND = 0.9  # mixed vertex search where upper >= band * peak and lower < band * upper
+
+
+def _real_searches(zpad: ComplexArray, structure: BlockStructure, upper: FloatArray,
+                   low: FloatArray, delta: ComplexArray,
+                   seed: int | np.random.Generator) -> tuple[FloatArray, ComplexArray]:
+    """Improve the power iteration's bound where real blocks defeat it (better one kept).
+
+    All-real structures: vertex and edge search everywhere. Mixed ones (at most
+    ``MAX_VERTEX_BLOCKS`` real blocks): vertex search where the upper bound is near its peak
+    and the gap is large (it costs a few dozen complex lower bounds per frequency).
+    """
+    kinds = [b.kind for b in structure.blocks]
+    if all(k == "real" for k in kinds):
+        low_r, delta_r = real_search(zpad, structure, upper)
+    elif "real" in kinds and kinds.count("real") <= MAX_VERTEX_BLOCKS:
+        where = np.flatnonzero((upper >= _MIXED_BAND * np.max(upper))
+                               & (low < _MIXED_BAND * upper))
+        low_r, delta_r = np.zeros_like(low), np.zeros_like(delta)
+        if where.size:
+            lo_m, d_m = mixed_vertex_search(
+                zpad[where], structure, upper[where],
+                lambda s, st: lower_bound(s, st, restarts=1, max_iter=20, seed=seed))
+            low_r[where], delta_r[where] = lo_m, structure.unpad_delta(d_m)
+    else:
+        return low, delta
+    better = low_r > low
+    return np.where(better, low_r, low), np.where(better[:, None, None], delta_r, delta)
+
+
 def mussv(
     m: ArrayLike | control.StateSpace,
     blk: BlockStructure | ArrayLike,
@@ -190,11 +222,7 @@ def mussv(
     nf = stack.shape[0]
     if lower:
         low, delta = lower_bound(zpad, structure, restarts=restarts, max_iter=max_iter, seed=seed)
-        if all(b.kind == "real" for b in structure.blocks):  # power iteration may find nothing
-            low_r, delta_r = real_search(zpad, structure, upper)
-            better = low_r > low
-            low, delta = np.where(better, low_r, low), np.where(better[:, None, None], delta_r,
-                                                                 delta)
+        low, delta = _real_searches(zpad, structure, upper, low, delta, seed)
     else:
         low = np.zeros(nf)
         delta = np.zeros((nf,) + structure.delta_shape, dtype=complex)

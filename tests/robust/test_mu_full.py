@@ -107,3 +107,25 @@ def test_split_is_default_without_repeated_blocks_and_bad_option() -> None:
     assert res.split_upper is None and res.d_full is None
     with pytest.raises(RobustControlError, match="scalings"):
         mussv(m, [[-1, 0], [1, 0], [1, 0]], scalings="diag")
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_mixed_lower_bound_vertex_search(seed: int) -> None:
+    """Two real scalars and a complex one: the vertex search beats the power iteration."""
+    from controllers.robust.mu_lower import lower_bound
+
+    rng = np.random.default_rng(seed)
+    blk = [[-1, 0], [-1, 0], [1, 0]]
+    structure = BlockStructure.from_blk(blk)
+    m = _crandn(rng, 3, 3)
+    res = mussv(m, blk)
+    power, _ = lower_bound(m[None], structure, restarts=2, max_iter=30, seed=0)
+    assert res.lower >= float(power[0]) * (1 - 1e-12)
+    assert res.lower <= res.upper * (1 + 1e-9)
+    delta = np.asarray(res.delta)
+    assert structure.structure_error(delta) <= 1e-12
+    assert np.linalg.norm(delta, 2) == pytest.approx(1.0 / res.lower, rel=1e-9)
+    smin = np.linalg.svd(np.eye(3) - m @ delta, compute_uv=False)[-1]
+    assert smin <= 1e-9 * max(1.0, np.linalg.norm(m, 2) * np.linalg.norm(delta, 2))
+    if seed == 0:
+        assert res.lower > 1.5 * float(power[0])  # 1.64 against the power iteration's 0.77
