@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "docs" / "reference-report"
 FIGURES = ("frontier", "fig2_paths", "fig3_safe_set", "fig7_barrier", "fig8_mu_bounds",
            "fig9_torque", "fig10_tracking_error", "mc_histograms")
-TABLES = ("matched", "ledger", "table2", "table3", "table4", "table5", "table5_paper", "scenarios")
+TABLES = ("matched", "ledger", "falsification", "table2", "table3", "table4", "table5", "table5_paper", "scenarios")
 QUICK_ARGS = ("--runs", "20", "--quick", "--no-progress")
 _CACHE: dict[str, Reproduction] = {}
 
@@ -113,7 +113,8 @@ def test_every_figure_video_and_table_is_written(quick: Reproduction) -> None:
     for rel in ("comparison/comparison.md", "comparison/comparison.json",
                 "robustness/robustness.md", "robustness/robustness.json", "numbers.json",
                 "reproduce.json", "report.json", "formulation.md", "figures/metrics.json",
-                "frontier/frontier.md", "frontier/frontier.json"):
+                "frontier/frontier.md", "frontier/frontier.json",
+                "falsification/dsa_mu_task/worst.toml"):
         assert (out / rel).stat().st_size > 100, rel
     context = json.loads((out / "report.json").read_text())
     by_id = {t["id"]: t for t in context["tables"]}
@@ -126,8 +127,8 @@ def test_every_figure_video_and_table_is_written(quick: Reproduction) -> None:
     assert len(by_id["ledger"]["rows"]) == len(_comparison(quick)["ledger"])
     for key in ("stages_s", "versions", "machine"):
         assert context[key]
-    for stage in ("synthesis", "scenarios", "frontier", "comparison", "analysis", "videos",
-                  "figures", "report", "total"):
+    for stage in ("synthesis", "scenarios", "frontier", "comparison", "falsification",
+                  "analysis", "videos", "figures", "report", "total"):
         assert context["stages_s"][stage] >= 0.0
     for dep in ("mujoco", "numpy", "control", "matplotlib", "pillow"):
         assert context["versions"][dep] not in ("", "not installed"), dep

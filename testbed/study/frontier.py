@@ -40,14 +40,14 @@ DEFAULT_GRIDS: dict[str, tuple[float, ...]] = {
     "d_m": (0.0, 0.005, 0.01, 0.015, 0.02, 0.025),
     "m": (0.01, 0.0125, 0.015, 0.0175, 0.02, 0.025),
 }
-#: Per-controller knob values [m] of ``reproduce``'s sweep on `paper`: the values around each
-#: design's smallest zero-violation knob in 1000 runs (docs/comparison.md), so a sweep of N runs
-#: finds it without the whole grid.
+#: Per-controller knob values [m] of ``reproduce``'s sweep on `paper`: three values each,
+#: around the design's smallest knob with zero violations in 1000 runs (docs/comparison.md), so
+#: that a sweep of 100-1000 runs finds its matched point without the whole grid.
 PAPER_GRIDS: dict[str, tuple[float, ...]] = {
-    "dsa_mu": (0.03, 0.035), "dsa_mu_task": (0.02, 0.0225, 0.025),
-    "mu_cbf": (0.0175, 0.02, 0.0225), "mu_cbf_aw": (0.0175, 0.02, 0.0225),
-    "mpc": (0.0175, 0.0225), "mpc_task": (0.0175, 0.0225),
-    "pd_repulsive": (0.03, 0.035), "mu_proj": (0.0175, 0.02),
+    "dsa_mu": (0.025, 0.03, 0.035), "dsa_mu_task": (0.0175, 0.02, 0.0225),
+    "mu_cbf": (0.015, 0.0175, 0.02), "mu_cbf_aw": (0.015, 0.0175, 0.02),
+    "mpc": (0.015, 0.0175, 0.0225), "mpc_task": (0.015, 0.0175, 0.0225),
+    "pd_repulsive": (0.025, 0.03, 0.035), "mu_proj": (0.015, 0.0175, 0.02),
 }
 #: The "at most 1 %" violation level of the matched-safety table.
 LOW_VIOLATION_RATE = 0.01

@@ -9,6 +9,8 @@ Stages, in order, each timed (``reproduce.json`` and the report list the wall ti
 4. ``comparison``: :func:`testbed.study.compare.run_study` on ``paper`` (single runs, robustness,
    the Monte Carlo of ``--runs`` realizations; Tables II, IV, V and the claims ledger, judged
    also at matched safety on the frontier's data);
+   ``falsification``: the worst case in the uncertainty box of each safety-aware design
+   (:mod:`testbed.study.reproduce_falsify`, ``--falsify-budget`` simulations each);
 5. ``analysis``: :func:`testbed.design.analysis.analyze` (Table III, Fig. 8);
 6. ``videos``: one mp4 per controller, and the side-by-side mp4 of ``dsa_mu``, ``mu_cbf``,
    ``mu``; the per-controller recordings are the runs the figures are drawn from;
@@ -37,9 +39,11 @@ from testbed.campaign.cli import positive_int
 from testbed.errors import ReproduceError
 from testbed.scenarios import Scenario
 from testbed.study.report import write_report
+from testbed.study.reproduce_falsify import falsification_stage
 from testbed.study.reproduce_frontier import frontier_stage
 from testbed.study.reproduction import (
     COMPARISON,
+    DEFAULT_FALSIFY_BUDGET,
     DEFAULT_FRONTIER_RUNS,
     DEFAULT_RUNS,
     FIGURES,
@@ -220,6 +224,7 @@ def reproduce(config: ReproduceConfig) -> Reproduction:
     _timed(st, "scenarios", lambda: _scenarios(rep), pr)
     _timed(st, "frontier", lambda: frontier_stage(rep), pr)
     _timed(st, "comparison", lambda: _comparison(rep), pr)
+    _timed(st, "falsification", lambda: falsification_stage(rep), pr)
     _timed(st, "analysis", lambda: _analysis(rep), pr)
     runs = _timed(st, "videos", lambda: _videos(rep), pr)
     _timed(st, "figures", lambda: _figures(rep, runs), pr)
@@ -243,6 +248,9 @@ def add_command(subparsers: Any) -> None:
     p.add_argument("--frontier-runs", type=positive_int, default=DEFAULT_FRONTIER_RUNS,
                    help=f"seeds per knob value of the matched-safety sweep (default "
                    f"{DEFAULT_FRONTIER_RUNS}; the reference report: 1000)")
+    p.add_argument("--falsify-budget", type=positive_int, default=DEFAULT_FALSIFY_BUDGET,
+                   help=f"simulations of each falsification search (default "
+                   f"{DEFAULT_FALSIFY_BUDGET}; docs/falsification.md)")
     p.add_argument("--quick", action="store_true",
                    help=f"small and fast: {QUICK_DURATION_S} s runs, 160x120 videos at 10 fps")
     p.add_argument("--fps", type=_positive_float, default=None,
@@ -267,7 +275,7 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
     return ReproduceConfig(out=args.out, runs=args.runs, quick=args.quick, fps=args.fps,
                            size=args.size, seed=args.seed, controllers=names,
                            workers=args.workers, progress=not args.no_progress,
-                           frontier_runs=args.frontier_runs)
+                           frontier_runs=args.frontier_runs, falsify_budget=args.falsify_budget)
 
 
 def run_command(args: argparse.Namespace) -> int | None:

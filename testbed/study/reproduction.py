@@ -20,6 +20,8 @@ from testbed.scenarios import Scenario
 DEFAULT_RUNS = 200
 #: Seeds per knob value of the default matched-safety sweep (``--frontier-runs``).
 DEFAULT_FRONTIER_RUNS = 100
+#: Simulations per design of the falsification stage (``--falsify-budget``).
+DEFAULT_FALSIFY_BUDGET = 60
 #: Seeds per knob value of the sweep in ``--quick`` mode (in memory, one knob value each).
 QUICK_FRONTIER_RUNS = 3
 #: Length of every scenario in ``--quick`` mode [s] (covers the obstacle arc, 1.54-2.46 s).
@@ -62,6 +64,8 @@ class ReproduceConfig:
     frontier_runs : int
         Seeds per knob value of the matched-safety sweep (``--quick``: at most
         :data:`QUICK_FRONTIER_RUNS`).
+    falsify_budget : int
+        Simulations of each falsification search (``testbed.study.reproduce_falsify``).
 
     """
 
@@ -75,6 +79,7 @@ class ReproduceConfig:
     workers: int | None = None
     progress: bool = False
     frontier_runs: int = DEFAULT_FRONTIER_RUNS
+    falsify_budget: int = DEFAULT_FALSIFY_BUDGET
 
     @property
     def video_fps(self) -> float:
@@ -127,6 +132,8 @@ class Reproduction:
         {figure name: :class:`testbed.study.figures.FigureFiles`} (the frontier's first).
     frontier : dict
         The matched-safety sweep (:func:`testbed.study.frontier_files.frontier_dict`).
+    falsification : list of dict
+        One ``falsify.json`` per searched design (:mod:`testbed.study.reproduce_falsify`).
 
     """
 
@@ -143,3 +150,4 @@ class Reproduction:
     run_metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
     figures: dict[str, Any] = field(default_factory=dict)
     frontier: dict[str, Any] = field(default_factory=dict)
+    falsification: list[dict[str, Any]] = field(default_factory=list)

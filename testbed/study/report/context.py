@@ -122,6 +122,8 @@ def numbers(rep: Reproduction) -> dict[str, Any]:
         "run_metrics": rep.run_metrics, "figures": figure_summary(rep.figures),
         "videos": rep.videos,
         "frontier": {k: v for k, v in rep.frontier.items() if k != "provenance"},
+        "falsification": [{"controller": r["controller"], "worst": r["worst"]["objective"]}
+                          for r in rep.falsification],
     })
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from testbed.study.falsify_files import falsification_table
 from testbed.study.fmt import number as _f
 from testbed.study.fmt import robust_stability
 from testbed.study.paper import (
@@ -19,6 +20,7 @@ from testbed.study.paper import (
     PAPER_TABLE_V,
     VALUE_TOLERANCE,
 )
+from testbed.study.reproduce_falsify import campaign_minima
 from testbed.study.reproduction import QUICK_DURATION_S, Reproduction
 
 Table = dict[str, Any]
@@ -206,11 +208,13 @@ def all_tables(rep: Reproduction) -> list[Table]:
     -------
     list of dict
         Tables ``matched`` (when the reproduction swept the frontier), ``ledger``, ``table2``,
-        ``table3``, ``table4``, ``table5``, ``table5_paper``, ``success_sensitivity``,
-        ``scenarios``, in that order.
+        ``table3``, ``table4``, ``table5``, ``falsification`` (when it ran), ``table5_paper``,
+        ``success_sensitivity``, ``scenarios``, in that order.
 
     """
     matched = _matched(rep)
+    worst = ([falsification_table(rep.falsification, campaign_minima(rep))]
+             if rep.falsification else [])
     return [*([matched] if matched else []), _ledger(rep), _table_ii(rep), _table_iii(rep),
-            _table_iv(rep), _table_v(rep), _paper_table_v(), _success_sensitivity(rep),
+            _table_iv(rep), _table_v(rep), *worst, _paper_table_v(), _success_sensitivity(rep),
             _scenarios(rep)]
