@@ -55,7 +55,7 @@ def test_a_velocity_controller_is_skipped_at_the_torque_level() -> None:
 
 def _row(regime: str, name: str, mean: float, foreign: bool = False) -> dict:
     return {"point": regime, "point_regime": regime, "controller": name, "foreign": foreign,
-            "diverged": 0, "mean_pct": mean, "worst_corner_pct": 2 * mean,
+            "diverged": 0, "mean_pct": mean / 2, "worst_corner_pct": mean,
             "rmse_nominal_m": 1e-3}
 
 
@@ -80,8 +80,10 @@ def test_regime_map_judges_each_regime_on_its_own_designs() -> None:
     values = {e["regime"]: e["verdict"] for e in entries if e["claim"].startswith("mu degrades")}
     assert values == {"soft": HOLDS, "stiff": DOES_NOT_HOLD, "fast": HOLDS, "rev": DOES_NOT_HOLD}
     text = render_regime_map(entries)
-    assert text.splitlines()[0] == "| claim | paper | soft | stiff | fast | rev |"
+    assert text.splitlines()[0] == "| claim | the paper | soft | stiff | fast | rev |"
     assert "dsa_mu not in this study" in text
+    lone = regime_map({"rows": [_row("one", "ctc", 5.0)]}, ["one"])
+    assert {e["verdict"] for e in lone if "most" in e["claim"]} == {NOT_COMPARABLE}
 
 
 def test_sweep_command_writes_its_table_and_figures(tmp_path: Path) -> None:

@@ -46,19 +46,27 @@ def regime_inputs(sweep: Mapping[str, Any], regime: str,
             "rs": dict(rs or {})}
 
 
-def _vals(r: Comparison, key: str = "mean") -> dict[str, float]:
-    return dict(r[key])
+def _vals(r: Comparison, key: str = "worst") -> dict[str, float]:
+    """{controller: degradation [%]}: the worst corner (the judged number) or the ``mean``.
+
+    The mean of a signed degradation over the symmetric +-20 % box is close to zero wherever
+    the RMSE is close to linear in the masses (every measured regime: |mean| < 1 %), so the
+    claims are judged on the worst corner, Table IV's numbers being large and positive.
+    """
+    vals = dict(r[key])
+    if len(vals) < 2:
+        raise MissingInput(f"only {list(vals) or 'no controller'} measured in regime "
+                           f"{r['regime']}: nothing to order")
+    return vals
 
 
 @claim(("dsa_mu",), "DSA-mu degrades least under +-20 % masses/inertias", "Table IV", "8.9 %")
 def least_degradation(r: Comparison) -> Measured:
-    """Ordering: DSA-mu's mean degradation [%] the lowest (closer than 1 point: a tie)."""
+    """Ordering: DSA-mu's worst-corner degradation [%] the lowest (closer than 1 point: a tie)."""
     vals = _vals(r)
-    if len(vals) < 2:
-        raise MissingInput(f"only {list(vals)} measured in regime {r['regime']}")
     best = min(vals, key=vals.__getitem__)
     tied = sorted(n for n, v in vals.items() if v - vals[best] < DEGRADATION_RESOLUTION)
-    ours = f"DSA-mu {fmt.pct(vals['dsa_mu'])}; lowest {best} {fmt.pct(vals[best])}"
+    ours = f"DSA-mu {fmt.pct(vals['dsa_mu'])}; lowest {best} {fmt.pct(vals[best])} (worst corner)"
     if len(tied) > 1 and "dsa_mu" in tied:
         return ours, fmt.NOT_COMPARABLE, f"a tie within {DEGRADATION_RESOLUTION:g} point: " + (
             ", ".join(tied))
@@ -67,7 +75,7 @@ def least_degradation(r: Comparison) -> Measured:
 
 @claim(("ctc",), "CTC degrades most", "Table IV", "52.3 %")
 def ctc_degrades_most(r: Comparison) -> Measured:
-    """Ordering: CTC's mean degradation [%] the largest."""
+    """Ordering: CTC's worst-corner degradation [%] the largest."""
     vals = _vals(r)
     top = max(vals, key=vals.__getitem__)
     return (f"CTC {fmt.pct(vals['ctc'])}; largest {top} {fmt.pct(vals[top])}",
@@ -77,7 +85,7 @@ def ctc_degrades_most(r: Comparison) -> Measured:
 @claim(DEGRADATION_ORDER, "degradation ordering CTC > MPC > H-inf > mu > mu-CBF > DSA-mu",
        "Table IV", "52.3 > 38.6 > 31.4 > 24.8 > 18.9 > 8.9 %")
 def degradation_ordering(r: Comparison) -> Measured:
-    """Ordering: the mean degradations [%] fall in Table IV's order.
+    """Ordering: the worst-corner degradations [%] fall in Table IV's order.
 
     A neighbour pair reversed by a point or more: does not hold; else a pair closer than a
     point: not comparable (a tie); else holds.
@@ -97,11 +105,11 @@ def degradation_ordering(r: Comparison) -> Measured:
 def _value_claim(name: str) -> Claims:
     paper = PAPER_TABLE_IV[name][3]
 
-    @claim((name,), f"{name} degrades by {paper:g} % (mean over the +-20 % plants)", "Table IV",
+    @claim((name,), f"{name} degrades by {paper:g} % (worst +-20 % corner)", "Table IV",
            f"{paper:g} %")
     def measure(r: Comparison) -> Measured:
-        ours = _vals(r)[name]
-        return (f"mean {fmt.pct(ours)}, worst corner {fmt.pct(_vals(r, 'worst')[name])}",
+        ours = dict(r["worst"])[name]
+        return (f"worst corner {fmt.pct(ours)}, mean {fmt.pct(dict(r['mean'])[name])}",
                 fmt.value_holds(ours, paper, VALUE_TOLERANCE),
                 f"within {100 * VALUE_TOLERANCE:g} % of the paper's")
 
@@ -143,7 +151,7 @@ def render_regime_map(entries: Sequence[Entry]) -> str:
     regimes = list(dict.fromkeys(e["regime"] for e in entries))
     claims = list(dict.fromkeys(e["claim"] for e in entries))
     cell = {(e["claim"], e["regime"]): e for e in entries}
-    lines = ["| claim | paper | " + " | ".join(regimes) + " |",
+    lines = ["| claim | the paper | " + " | ".join(regimes) + " |",
              "|---|---|" + "---|" * len(regimes)]
     for c in claims:
         first = next(e for e in entries if e["claim"] == c)

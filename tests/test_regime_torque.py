@@ -1,0 +1,81 @@
+"""The torque level (issue 12, slice 5): what the physics says, measured.
+
+The torque-level mu / DSA-mu designs are not built (docs/regimes.md says why): these tests pin
+the measurements the note rests on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from controllers.registry import make_controller
+from controllers.robust.freqresp import freqresp_batch
+from testbed.arm.model import ARM_XML, LINKS, NominalArm
+from testbed.arm.reference import sample_trajectory
+from testbed.design.torque_synthesis import linearize_inverse_dynamics
+from testbed.runner import simulate
+from testbed.scenarios import SCENARIOS, Uncertainty, resolve_scenario
+
+ONE = np.ones(3)
+
+
+def test_the_nominal_inverse_dynamics_leave_a_double_integrator() -> None:
+    """tau = M0 (qddot_d + a) + c0 on the nominal arm: a -> q is I/s^2 (2 % above 30 rad/s)."""
+    lin = linearize_inverse_dynamics(SCENARIOS.get("paper_torque"), 2.5, mass_scale=ONE,
+                                     inertia_scale=ONE)
+    omega = np.array([30.0, 100.0, 300.0])
+    gain = freqresp_batch(lin, omega) * -(omega**2)[:, None, None]
+    np.testing.assert_allclose(gain.real, np.broadcast_to(np.eye(3), gain.shape), atol=0.02)
+
+
+def _arm(scale: tuple[float, float, float]) -> NominalArm:
+    model = mujoco.MjModel.from_xml_path(str(ARM_XML))
+    for i, link in enumerate(LINKS):
+        model.body(link).mass[:] *= scale[i]
+        model.body(link).inertia[:] *= scale[i]
+    return NominalArm(model)
+
+
+def test_an_unstructured_cover_of_the_torque_plant_exceeds_one() -> None:
+    """sigma_max(M_i^-1 M0 - I) > 1 at a +-20 % corner: M(q) is ill-conditioned (cond ~ 113).
+
+    This is the relative error of a -> q at high frequency, so no input-multiplicative full
+    block can be robustly stabilized there (|W_I| > 1): why the torque mu is not built.
+    """
+    traj = sample_trajectory(SCENARIOS.get("paper_torque").path, 1e-3, 7.0)
+    q = traj.q[1500]
+    corner = (1.2, 1.2, 0.8)
+    m0, mi = NominalArm().mass_matrix(q), _arm(corner).mass_matrix(q)
+    closed_form = np.linalg.norm(np.linalg.solve(mi, m0) - np.eye(3), 2)
+    assert closed_form > 1.5 and np.linalg.cond(m0) > 100
+    g0, gi = (freqresp_batch(linearize_inverse_dynamics(
+        SCENARIOS.get("paper_torque"), 1.5, mass_scale=np.array(c), inertia_scale=np.array(c)),
+        np.array([300.0]))[0] for c in (ONE, corner))
+    rel = np.linalg.norm(np.linalg.solve(g0, gi) - np.eye(3), 2)
+    assert abs(rel - closed_form) < 0.01 * closed_form  # both 1.542 at t = 1.5 s
+    # (where a joint's velocity crosses zero, e.g. t = 6.5 s, MuJoCo's Coulomb friction
+    # constraint enters the linearization and the two part: 0.87 against 1.58)
+
+
+def _ctc_change(scenario) -> float:  # type: ignore[no-untyped-def]
+    rmse = [simulate(dataclasses.replace(scenario, uncertainty=u), make_controller("ctc"),
+                     0).metrics["rmse_m"]
+            for u in (Uncertainty(mode="none"),
+                      Uncertainty(mode="fixed", mass_scale=(1.2,) * 3, inertia_scale=(1.2,) * 3))]
+    return 100 * (rmse[1] - rmse[0]) / rmse[0]
+
+
+def test_the_uncertainty_matters_only_without_the_disturbance() -> None:
+    """paper_torque_free, +20 % corner, CTC (the torque-level design that exists).
+
+    With the Sec. V disturbance the RMSE (7.56 mm) is the disturbance's and the corner moves it
+    by 0.46 %: the inertial torque error (0.2 x 0.87 N m peak) is ~30x below 5 N m. Without it
+    the corner moves the RMSE (0.146 mm) by 11.7 %: the masses act, on a far smaller error.
+    """
+    free = SCENARIOS.get("paper_torque_free")
+    assert abs(_ctc_change(free)) < 5.0
+    quiet = resolve_scenario("paper_torque_free", sets=["disturbance.enabled=false"])
+    assert _ctc_change(quiet) > 5.0
