@@ -172,7 +172,7 @@ def _sigma_grad(xall: FloatArray, order: int, m: ComplexArray, w: FloatArray,
         li[:, oi == j] = vals[j][:, None]
     scaled = np.exp(lo)[:, :, None] * m * np.exp(-li)[:, None, :]
     if not with_grad:
-        return np.linalg.svd(scaled, compute_uv=False)[:, 0], np.zeros(0)
+        return np.asarray(np.linalg.svd(scaled, compute_uv=False)[:, 0], dtype=float), np.zeros(0)
     u, sv, vh = np.linalg.svd(scaled)
     u1, v1 = np.abs(u[:, :, 0]) ** 2, np.abs(vh[:, 0, :]) ** 2
     grad = [sv[:, 0] * (u1[:, oo == j].sum(1) - v1[:, oi == j].sum(1)) for j in range(ncol)]

@@ -19,6 +19,8 @@ only cost tightness, never validity. Used by :func:`controllers.robust.mu.mussv`
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
@@ -59,8 +61,8 @@ class _FrequencyLMI:
     def __init__(self, m: ComplexArray, structure: BlockStructure) -> None:
         n = m.shape[0]
         self.beta2 = cp.Parameter(nonneg=True)
-        d_parts: list[cp.Expression] = []
-        g_parts: list[cp.Expression] = []
+        d_parts: list[Any] = []  # cvxpy expressions, or constant arrays
+        g_parts: list[Any] = []
         cons: list[cp.Constraint] = []
         for b in structure.blocks:
             k = b.size
@@ -101,8 +103,8 @@ class _FrequencyLMI:
         return d, g
 
 
-def _blkdiag(parts: list[cp.Expression | np.ndarray], n: int) -> cp.Expression:
-    """Block-diagonal cvxpy expression of square parts summing to ``n``."""
+def _blkdiag(parts: Sequence[Any], n: int) -> Any:
+    """Block-diagonal cvxpy expression of square parts (expressions or arrays) of size ``n``."""
     sizes = [p.shape[0] for p in parts]
     rows = []
     for i, p in enumerate(parts):
