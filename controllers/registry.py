@@ -14,6 +14,7 @@ from controllers.base import Controller
 from controllers.baselines import ComputedTorque, StaticRepulsive, VelocityPD
 from controllers.cbf import CBFFilter
 from controllers.governor import ReferenceGovernor
+from controllers.hocbf import HOCBFComputedTorque
 from controllers.knobs import with_margin
 from controllers.lti import LTIController
 from controllers.lti_mat import load_mat
@@ -83,6 +84,7 @@ BUILTIN: dict[str, Callable[[], Controller]] = {
     "pd": VelocityPD,
     "pd_repulsive": StaticRepulsive,
     "ctc": ComputedTorque,
+    "ctc_hocbf": HOCBFComputedTorque,
     "mpc": make_mpc,
     "mpc_task": make_mpc_task,
     "pd_cbf": make_pd_cbf,

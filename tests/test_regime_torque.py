@@ -11,12 +11,15 @@ import dataclasses
 import mujoco
 import numpy as np
 
+from conftest import paper_corner
+from controllers.hocbf import HOCBFComputedTorque
 from controllers.registry import make_controller
 from controllers.robust.freqresp import freqresp_batch
 from testbed.arm.model import ARM_XML, LINKS, NominalArm
 from testbed.arm.reference import sample_trajectory
 from testbed.design.torque_synthesis import linearize_inverse_dynamics
 from testbed.runner import simulate
+from testbed.runner.context import make_contexts
 from testbed.scenarios import SCENARIOS, Uncertainty, resolve_scenario
 
 ONE = np.ones(3)
@@ -79,3 +82,35 @@ def test_the_uncertainty_matters_only_without_the_disturbance() -> None:
     assert abs(_ctc_change(free)) < 5.0
     quiet = resolve_scenario("paper_torque_free", sets=["disturbance.enabled=false"])
     assert _ctc_change(quiet) > 5.0
+
+
+def test_the_hocbf_filter_is_the_projection_onto_its_half_space() -> None:
+    scenario = SCENARIOS.get("paper_torque")
+    traj = sample_trajectory(scenario.path, 1e-3, 3.0)
+    from testbed.runner.plant import make_plant
+
+    ctrl = HOCBFComputedTorque()
+    context = make_contexts(scenario, [scenario.realize(0)], traj,
+                            make_plant(scenario, scenario.realize(0), "torque"))[0]
+    ctrl.reset(context)
+    k = int(np.argmin(context.barrier.h(traj.q)))  # deepest into the ring: the bound binds
+    q, qdot = traj.q[k], traj.qdot[k]
+    g = context.barrier.gradient(q)
+    a = ctrl.safe_acceleration(np.zeros(3), q, qdot)
+    assert ctrl.active_steps == 1 and np.allclose(np.cross(a, g), 0, atol=1e-9)  # a along g
+    again = ctrl.safe_acceleration(a, q, qdot)  # on the boundary: unchanged
+    np.testing.assert_allclose(again, a, atol=1e-9)
+    far = ctrl.safe_acceleration(a + 5 * g, q, qdot)  # inside: unchanged
+    np.testing.assert_allclose(far, a + 5 * g)
+
+
+def test_the_torque_cascade_is_safe_at_the_four_mass_corners() -> None:
+    """ctc_hocbf on paper_torque (seed 0, 3 s: the obstacle arc): min h >= 0 at every corner.
+
+    Measured over 7 s: min h +8.5 to +10.7 mm, RMSE 21.2-21.4 mm (CTC alone: -30.1 mm).
+    """
+    for corner in [(0.8, 0.8, 0.8), (1.2, 1.2, 1.2), (0.8, 1.2, 0.8), (1.2, 0.8, 1.2)]:
+        scenario = dataclasses.replace(paper_corner(corner, duration_s=3.0),
+                                       actuation=SCENARIOS.get("paper_torque").actuation)
+        metrics = simulate(scenario, make_controller("ctc_hocbf"), 0).metrics
+        assert not metrics["diverged"] and metrics["min_h_m"] > 0.0, (corner, metrics["min_h_m"])
