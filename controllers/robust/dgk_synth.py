@@ -13,6 +13,7 @@ and returns the mixed mu of the final closed loop certified by the full-scaling 
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -31,15 +32,16 @@ from controllers.robust.dscale import ChannelLayout, channel_layout
 from controllers.robust.dscale import _inverse as inverse_siso
 from controllers.robust.errors import RobustControlError, SynthesisError
 from controllers.robust.freqresp import check_omega, freqresp_batch
-from controllers.robust.gscale import fit_g, g_systems, young_g
+from controllers.robust.gscale import GFit, fit_g, g_systems, young_g
 from controllers.robust.hinf import HinfResult, hinfsyn_verified
 from controllers.robust.mu import MuBounds, mussv
-from controllers.robust.ss_utils import balance_minimize, is_discrete
+from controllers.robust.ss_utils import balance_minimize, hinf_norm, is_discrete
 
 __all__ = ["certified_mixed_mu", "dgk", "scaled_mixed_plant"]
 
 _PEAK_WEIGHT = 8.0  # G fit weight (mu / peak)^this: the G scaling matters near the peak
 _BETA_STEPS = 7  # bisection steps on beta per K step
+_MAX_BUMPS = 2  # G fits tried with 1.._MAX_BUMPS bumps per real channel
 _BETA_RAISES = 3  # tries of beta = 1.02, 1.07, 1.12 times the peak until one is feasible
 _FULL_BAND = 0.9  # full scalings where the split bound is within this factor of its peak
 
@@ -65,7 +67,8 @@ def dgk(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructure | Arra
     max_iter : int
         Iterations, the first being the complex D-K controller.
     fit_order : int
-        Order of every D fit.
+        Largest order of the D fits (orders 1..fit_order are tried with 1 and 2 G bumps;
+        the pair that best reproduces the current loop's scaled norm is kept).
     verbose : bool
         Print the progress table (``gamma`` column: the certified ``beta`` of each K).
     hinf_options : mapping, optional
@@ -104,16 +107,16 @@ def dgk(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructure | Arra
         bounds = mussv(freqresp_batch(cl, w), structure, w, scalings="split")
         if best is None or bounds.peak < best[0]:
             best = (bounds.peak, k, it, cert)
-        nxt = None if it == max_iter else _k_step(P, nmeas, ncon, structure, layout, bounds,
-                                                  w, fit_order, hopts)
-        rec = MusynIteration(it, cert, bounds.peak, bounds.peak_lower, bounds.peak,
-                             (fit_order,) * (len(layout.outs) - 1), k.nstates,
-                             time.perf_counter() - t0)
+        nxt = None if it == max_iter else _k_step(P, k, nmeas, ncon, structure, layout,
+                                                  bounds, w, fit_order, hopts)
+        rec = MusynIteration(it, cert, bounds.peak, bounds.peak_lower,
+                             math.nan if nxt is None else nxt[3],
+                             () if nxt is None else nxt[2], k.nstates, time.perf_counter() - t0)
         history.append(rec)
         report(rec, verbose)
         if nxt is None:
             break
-        k, cert = nxt
+        k, cert = nxt[0], nxt[1]
     assert best is not None
     mu, cl_bounds = certified_mixed_mu(P.lft(best[1], nu=ncon, ny=nmeas), structure, w)
     return MusynResult(K=best[1], mu_peak=mu, gamma=best[3], history=history,
@@ -164,20 +167,50 @@ def scaled_mixed_plant(p: control.StateSpace, dfits: list[control.StateSpace],
     return balance_minimize(scaled)
 
 
-def _k_step(p: control.StateSpace, nmeas: int, ncon: int, structure: BlockStructure,
-            layout: ChannelLayout, bounds: MuBounds, w: FloatArray, fit_order: int,
-            hopts: dict[str, Any]) -> tuple[control.StateSpace, float] | None:
-    """D and G fits, then the smallest verified ``beta``; ``(K, beta)`` or None."""
+def _fits(p: control.StateSpace, k: control.StateSpace, structure: BlockStructure,
+          layout: ChannelLayout, bounds: MuBounds, w: FloatArray, max_order: int) -> tuple[
+    list[control.StateSpace], dict[int, GFit], float
+]:
+    """D and G fits checked on the current loop; the best ``(D systems, G fits, nu)``.
+
+    Every D order 1..``max_order`` and 1..``_MAX_BUMPS`` bumps are tried; ``nu`` is the H-inf
+    norm of the current ``K`` on the scaled plant at ``beta`` = the mu peak (1 for exact
+    scalings; the K step then starts its bisection at ``nu`` times the peak).
+    """
     d, g, upper = np.asarray(bounds.d), np.asarray(bounds.g), np.asarray(bounds.upper)
     peak = bounds.peak
-    dfit = DFit(np.stack([initial_fit(np.log(d[:, j]), w, fit_order)
-                          for j in range(d.shape[1] - 1)]), fit_order)
-    dsys = to_systems(dfit)
     weight = (upper / peak) ** _PEAK_WEIGHT
     _, _, owner = structure.ab13md_structure()
     real_cols = [j for j in range(d.shape[1] - 1)
                  if structure.blocks[int(owner[j])].kind == "real"]
-    gfits = {j: fit_g(young_g(d[:, j], g[:, j], peak), w, weight) for j in real_cols}
+    best: tuple[list[control.StateSpace], dict[int, GFit], float] | None = None
+    for order in range(1, max(max_order, 1) + 1):
+        dsys = to_systems(DFit(np.stack([initial_fit(np.log(d[:, j]), w, order)
+                                         for j in range(d.shape[1] - 1)]), order))
+        for nb in range(1, _MAX_BUMPS + 1):
+            gfits = {j: fit_g(young_g(d[:, j], g[:, j], peak), w, weight, nb) for j in real_cols}
+            gsys = {j: g_systems(f) for j, f in gfits.items()}
+            nu = hinf_norm(scaled_mixed_plant(p, dsys, gsys, layout, peak).lft(
+                k, nu=k.ninputs, ny=k.noutputs))[0]
+            if best is None or nu < best[2]:
+                best = (dsys, gfits, nu)
+    assert best is not None
+    return best
+
+
+def _k_step(p: control.StateSpace, k: control.StateSpace, nmeas: int, ncon: int,
+            structure: BlockStructure, layout: ChannelLayout, bounds: MuBounds, w: FloatArray,
+            fit_order: int, hopts: dict[str, Any]) -> tuple[
+    control.StateSpace, float, tuple[int, ...], float
+] | None:
+    """D and G fits (:func:`_fits`), then the smallest verified ``beta``.
+
+    Returns ``(K, beta, D orders, nu * peak)`` (the fitted scaled peak of the current K).
+    """
+    peak = bounds.peak
+    dsys, gfits, nu = _fits(p, k, structure, layout, bounds, w, fit_order)
+    if not np.isfinite(nu):
+        return None
 
     def attempt(beta: float) -> HinfResult | None:
         gsys = {j: g_systems(f.scaled(peak / beta)) for j, f in gfits.items()}
@@ -188,7 +221,7 @@ def _k_step(p: control.StateSpace, nmeas: int, ncon: int, structure: BlockStruct
         except (SynthesisError, RobustControlError):
             return None
 
-    lo, hi, found = 0.7 * peak, 1.02 * peak, None
+    lo, hi, found = 0.7 * peak, 1.02 * max(nu, 1.0) * peak, None
     for _ in range(_BETA_RAISES):  # a feasible beta first (the fits cost a little)
         found = attempt(hi)
         if found is not None:
@@ -203,4 +236,4 @@ def _k_step(p: control.StateSpace, nmeas: int, ncon: int, structure: BlockStruct
             lo = mid
         else:
             hi, found = mid, cand
-    return found.K, hi
+    return found.K, hi, tuple(f.nstates for f in dsys), nu * peak

@@ -58,6 +58,7 @@ def test_dgk_beats_the_complex_dk_controller(designs) -> None:
     mixed_dk, _ = certified_mixed_mu(p.lft(dk_res.K, nu=1, ny=1), structure, dgk_res.omega)
     assert dgk_res.mu_peak <= mixed_dk * 0.97  # real parameters scaled as real pay off
     assert dgk_res.mu_peak <= dgk_res.gamma * (1 + 1e-6)  # the K step's beta bounds mu
+    assert dgk_res.gamma <= dgk_res.mu_peak * 1.02  # and the fitted D, G make it tight
     assert dgk_res.history[0].mu_upper == pytest.approx(mixed_dk, rel=1e-3)  # starts from D-K
     cl = p.lft(dgk_res.K, nu=1, ny=1)
     for da in (-1.0, 1.0):  # mu < 1: stable at every parameter corner
