@@ -211,6 +211,22 @@ def monte_carlo(scenario: Scenario, controller: str, runs: int, objective: str,
             "violations": sum(1 for r in rows if (r.get("min_h_m") or 0.0) < 0)}
 
 
+def _mu_evaluated(space: SearchSpace, controller: str, evaluate: Evaluator,
+                  mu_candidate: Callable[..., dict[str, Any] | None] | None
+                  ) -> dict[str, Any] | None:
+    """The mapped mu worst case, simulated as one more candidate (None where none maps)."""
+    from testbed.study.falsify_mu import mu_candidate as default_mu
+
+    mapped = (mu_candidate or default_mu)(space, controller)
+    if mapped is not None:
+        evaluate.generation = -1
+        x = np.array([(mapped["values"][d.name] - d.low) / (d.high - d.low)
+                      for d in space.searched])
+        evaluate(x[None], source="mu")
+        mapped["objective"] = evaluate.evaluations[-1].objective
+    return mapped
+
+
 def falsify(scenario: Scenario, controller: str, *, budget: int, objective: str = "min_h",
             optimizer: str = "cma", seed: int = 0, space: SearchSpace | None = None,
             compare: bool = True, mu: bool = True,
@@ -246,16 +262,8 @@ def falsify(scenario: Scenario, controller: str, *, budget: int, objective: str 
     wall = {"search_s": clock() - t0}
     mapped = None
     if mu:
-        from testbed.study.falsify_mu import mu_candidate as default_mu
-
         t1 = clock()
-        mapped = (mu_candidate or default_mu)(space, controller)
-        if mapped is not None:
-            evaluate.generation = -1
-            x = np.array([(mapped["values"][d.name] - d.low) / (d.high - d.low)
-                          for d in space.searched])
-            evaluate(x[None], source="mu")
-            mapped["objective"] = evaluate.evaluations[-1].objective
+        mapped = _mu_evaluated(space, controller, evaluate, mu_candidate)
         wall["mu_s"] = clock() - t1
     worst = min(evaluate.evaluations, key=lambda e: e.cost)
     worst_scenario = space.scenario(worst.values, f"{space.base.name}+worst_{objective}")
