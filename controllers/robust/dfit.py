@@ -191,6 +191,8 @@ def refine(fit: DFit, m: ComplexArray, w: FloatArray, mu: FloatArray, raw_d: Flo
     reaches ``floor`` (elsewhere AB13MD's D is far from unique).
     """
     ncol, npj = fit.x.shape
+    if ncol == 0:
+        return fit
     target = np.log(raw_d)
     level = mu if floor is None else np.maximum(mu, floor)
     reg_w = _REG * (np.ones(w.size) if floor is None else (mu >= floor).astype(float))

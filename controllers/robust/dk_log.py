@@ -160,6 +160,8 @@ def _d_step(prob: DKProblem, data: _FitData, used: DFit | None) -> tuple[DFit, f
     the excess is too large (up to ``max_fit_order``).
     """
     raw, mu, peak, m, w = data.raw, data.mu, data.peak, data.m, data.w
+    if raw.shape[1] == 0:  # a single block: D = I, nothing to fit
+        return DFit(np.zeros((0, 1)), 0), peak
     fixed = prob.fit_order != "auto"
     top = int(prob.fit_order) if fixed else prob.max_fit_order
 
@@ -204,7 +206,7 @@ def _line_search(prob: DKProblem, fit: DFit, used: DFit | None, mu_fit: float,
     """
     best: tuple[HinfResult, DFit, float] | None = None
     for beta in _STEPS:
-        if beta > 0 and (used is None or used.order != fit.order):
+        if beta > 0 and (used is None or used.order != fit.order or fit.x.size == 0):
             break
         cand = fit if beta == 0 else extrapolate(fit, used, beta, w)  # type: ignore[arg-type]
         hres = _k_step(prob, cand, mu_fit, None if beta == 0 else _CANDIDATE_EVALS)

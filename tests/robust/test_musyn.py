@@ -168,3 +168,11 @@ def test_rejects_bad_method_and_reduction() -> None:
         musyn(distillation_plant(), 2, 2, BLK, fit_method="spline", verbose=False)
     with pytest.raises(RobustControlError, match="not both"):
         musyn(distillation_plant(), 2, 2, BLK, reduce_order=4, reduce_tol=0.01, verbose=False)
+
+
+def test_single_full_block_is_hinf_synthesis() -> None:
+    """One full block: no D to fit, mu equals the H-inf norm (1.1798 for distillation)."""
+    res = musyn(distillation_plant(), 2, 2, [[4, 4]], max_iter=2, verbose=False)
+    assert all(h.fit_orders == () for h in res.history)
+    assert res.mu_peak == pytest.approx(1.1798, rel=0.01)
+    assert res.gamma == pytest.approx(res.mu_peak, rel=1e-3)
