@@ -14,6 +14,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from testbed.campaign.cli import seed_int
+
 Resolve = Callable[[argparse.Namespace], Any]
 
 
@@ -75,6 +77,14 @@ def synthesize(args: argparse.Namespace, resolve: Resolve) -> dict[str, float] |
     return synthesize_regime(scenario, None if args.only is None else (args.only,), args.out)
 
 
+def _count(text: str) -> int:
+    """A whole number >= 0 (``--runs``)."""
+    value = int(text) if text.strip().lstrip("+").isdigit() else -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return value
+
+
 def add_sweep_command(subparsers: Any,
                       scenario_options: Callable[[argparse.ArgumentParser], None]) -> None:
     """``sweep``: degradation (Table IV) per controller over regimes or over one scenario axis."""
@@ -91,9 +101,9 @@ def add_sweep_command(subparsers: Any,
     sw.add_argument("--controllers", default=None,
                     help="comma-separated names (default ctc,mpc,hinf,mu,mu_cbf,dsa_mu,"
                     "dsa_mu_task)")
-    sw.add_argument("--runs", type=int, default=8,
+    sw.add_argument("--runs", type=_count, default=8,
                     help="random interior mass/inertia samples besides the 8 corners (default 8)")
-    sw.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    sw.add_argument("--seed", type=seed_int, default=0, help="noise seed (default 0)")
     sw.add_argument("--out", type=Path, default=Path("out/sweep"), help="output directory")
 
 
