@@ -45,13 +45,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--duration", type=float, default=7.0)
     parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--controllers", default=",".join(PAPER_CONTROLLERS),
+                        help="comma-separated names (default: the paper's)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     scenario = dataclasses.replace(SCENARIOS.get("paper"), duration_s=args.duration,
                                    settle_window_s=(0.0, args.duration))
     seeds = campaign_seeds(scenario, args.runs)
     rows = []
-    for name in PAPER_CONTROLLERS:
+    for name in args.controllers.split(","):
         controller = make_controller(name)
         walls, bares = [], []
         for _ in range(args.repeats):
