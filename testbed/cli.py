@@ -145,6 +145,12 @@ def _cmd_list() -> int:
     print("controllers:")
     for name in controller_names():
         print(f"  {name}")
+    from controllers.regime_store import regime_names
+    from controllers.registry import SYNTHESIZED_DIR
+
+    print("controllers of other regimes (docs/regimes.md):")
+    for name in regime_names(SYNTHESIZED_DIR):
+        print(f"  {name}")
     return 0
 
 
