@@ -14,6 +14,7 @@ failed, and the wall time of each stage. docs/regimes.md.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -78,8 +79,8 @@ def synthesize_regime(scenario: Scenario, names: Sequence[str] | None = None,
     results: dict[str, dict[str, Any]] = {}
     for name in names:
         t0 = time.perf_counter()
-        results[name] = run_design(
-            lambda n=name: save_design(synthesize(n, ctx, cfg, verbose), out), name, verbose)
+        results[name] = run_design(functools.partial(
+            _synthesize_and_save, name, ctx, cfg, out, verbose), name, verbose)
         timings[name] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
     write_manifest(out, regime, scenario, results, timings, cover=cover_summary(ctx))
@@ -96,3 +97,6 @@ def prepare_regime(scenario: Scenario) -> DesignContext:
     return dataclasses.replace(ctx, cover=cover)
 
 
+def _synthesize_and_save(name: str, ctx: DesignContext, cfg: DesignConfig | None, out: Path,
+                         verbose: bool) -> list[Path]:
+    return save_design(synthesize(name, ctx, cfg, verbose), out)

@@ -14,12 +14,13 @@ level's (:mod:`testbed.design.designs`):
   (:func:`testbed.design.regime_synthesis.hold_below`); Delta_p is now sized by the masses;
 - designs: ``hinf``, ``mu``, ``dsa_mu`` (``dsa_mu_task`` too when asked) with the default
   weights, stored with ``feedforward = "reference_acceleration"`` and ``command_level =
-  "torque"``.
+  "torque"`` if their peak is below 1 (none is: the cover exceeds 1, docs/regimes.md).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,6 +31,7 @@ import mujoco
 import numpy as np
 
 from controllers.regime_store import regime_dir
+from controllers.robust.errors import SynthesisError
 from controllers.robust.ucover import ucover
 from controllers.torque_outer import REFERENCE_ACCELERATION
 from testbed.arm.model import CONTROL_PERIOD_S, NominalArm, actuator_ids, substeps
@@ -146,14 +148,28 @@ def synthesize_torque(scenario: Scenario, names: Sequence[str] | None = None,
     results: dict[str, dict[str, Any]] = {}
     for name in tuple(names or TORQUE_DESIGNS):
         t0 = time.perf_counter()
-        results[name] = run_design(lambda n=name: save_design(_at_torque(synthesize(n, ctx, None,
-                                                                              verbose)), out),
-                             name, verbose)
+        results[name] = run_design(functools.partial(
+            _synthesize_and_save, name, ctx, out, verbose), name, verbose)
         timings[name] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
     write_manifest(out, regime, scenario, results, timings, cover=cover_summary(
         ctx, plant="a -> q through tau = M0(q) (qddot_d + a) + c0(q, qdot)"))
     return timings
+
+
+def _synthesize_and_save(name: str, ctx: DesignContext, out: Path, verbose: bool) -> list[Path]:
+    """Synthesize ``name``; store it only if its peak (gamma or mu) is below 1.
+
+    A torque design that misses its own specification is not stored: ``hinf`` at gamma 2.40
+    diverged in MuJoCo (RMSE 100 mm), so a stored one would be picked up by ``paper_torque``
+    runs as the regime's own design.
+    """
+    design = synthesize(name, ctx, None, verbose)
+    peak = float(design.synthesis["mu_peak"])
+    if not peak < 1.0:
+        raise SynthesisError(f"{name}: peak {peak:.4g} >= 1 at the torque level, not stored "
+                             "(docs/regimes.md)")
+    return save_design(_at_torque(design), out)
 
 
 def _at_torque(design: Any) -> Any:

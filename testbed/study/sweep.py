@@ -64,7 +64,7 @@ def axis_points(base: Scenario, key: str, values: Sequence[Any]) -> list[SweepPo
 
 def corners(spread: float) -> list[tuple[float, float, float]]:
     """The 8 mass/inertia corners of +-``spread`` (links 1..3)."""
-    return [tuple(c) for c in itertools.product((1 - spread, 1 + spread), repeat=3)]
+    return [(a, b, c) for a, b, c in itertools.product((1 - spread, 1 + spread), repeat=3)]
 
 
 def _with(scenario: Scenario, uncertainty: Uncertainty) -> Scenario:
