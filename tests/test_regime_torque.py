@@ -114,3 +114,40 @@ def test_the_torque_cascade_is_safe_at_the_four_mass_corners() -> None:
                                        actuation=SCENARIOS.get("paper_torque").actuation)
         metrics = simulate(scenario, make_controller("ctc_hocbf"), 0).metrics
         assert not metrics["diverged"] and metrics["min_h_m"] > 0.0, (corner, metrics["min_h_m"])
+
+
+def test_mass_normalized_coordinates_shrink_the_torque_cover() -> None:
+    """With T = Mbar^-1/2 the corners' error T^-1 M_i^-1 M0 T - I is at most 0.3 (joint: 1.58)."""
+    from testbed.design.torque_synthesis import input_transform
+    from testbed.design.uncertainty import FAMILY_TIMES
+
+    scenario = SCENARIOS.get("paper_torque")
+    transform = input_transform(scenario)
+    traj = sample_trajectory(scenario.path, 1e-3, 7.0)
+    worst_joint = worst_normalized = 0.0
+    for corner in [(a, b, c) for a in (0.8, 1.2) for b in (0.8, 1.2) for c in (0.8, 1.2)]:
+        arm = _arm(corner)
+        for t in FAMILY_TIMES:
+            q = traj.q[int(round(t * 1000))]
+            e = np.linalg.solve(arm.mass_matrix(q), NominalArm().mass_matrix(q))
+            worst_joint = max(worst_joint, np.linalg.norm(e - np.eye(3), 2))
+            normalized = np.linalg.solve(transform, e @ transform) - np.eye(3)
+            worst_normalized = max(worst_normalized, np.linalg.norm(normalized, 2))
+    assert worst_joint > 1.5 and worst_normalized < 0.3, (worst_joint, worst_normalized)
+
+
+def test_an_acceleration_design_runs_through_the_inverse_dynamics(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from controllers.lti_spec import LTISpec
+    from controllers.torque_outer import TRANSFORM_KEY, InverseDynamics, lti_controller
+
+    gain = 100.0 * np.eye(3)  # u = K e, a = qddot_d + u: a 10 rad/s spring, run for 1 s
+    meta = {"plant_hash": None, "regime": "paper_torque",
+            "synthesis": {TRANSFORM_KEY: np.eye(3).tolist()}}
+    spec = LTISpec(A=np.zeros((0, 0)), B=np.zeros((0, 3)), C=np.zeros((3, 0)), D=gain, dt=1e-3,
+                   name="k", command_level="torque", inputs=("tracking_error",), metadata=meta)
+    controller = lti_controller(spec)
+    assert isinstance(controller, InverseDynamics) and controller.command_level == "torque"
+    npz, _ = spec.save(tmp_path / "k")
+    assert isinstance(make_controller(str(npz)), InverseDynamics)
+    scenario = resolve_scenario("paper_torque_free", sets=["duration=1"])
+    assert not simulate(scenario, controller, 0).diverged

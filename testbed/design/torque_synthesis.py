@@ -33,12 +33,11 @@ import numpy as np
 from controllers.regime_store import regime_dir
 from controllers.robust.errors import SynthesisError
 from controllers.robust.ucover import ucover
-from controllers.torque_outer import REFERENCE_ACCELERATION
+from controllers.torque_outer import TRANSFORM_KEY, lti_controller
 from testbed.arm.model import CONTROL_PERIOD_S, NominalArm, actuator_ids, substeps
 from testbed.arm.reference import sample_trajectory
 from testbed.arm.types import Array
 from testbed.design.designs import (
-    COVER_GRID,
     COVER_ORDER,
     DesignContext,
     save_design,
@@ -46,7 +45,6 @@ from testbed.design.designs import (
 )
 from testbed.design.identify import identify_outer_loop, plant_hash
 from testbed.design.regime_files import (
-    LOW_GRID,
     cover_summary,
     hold_below,
     run_design,
@@ -54,10 +52,17 @@ from testbed.design.regime_files import (
     write_manifest,
 )
 from testbed.design.torque_identify import collect_torque_data
-from testbed.design.uncertainty import barrier_linearization, plant_family, to_continuous
+from testbed.design.uncertainty import (
+    FAMILY_TIMES,
+    barrier_linearization,
+    plant_family,
+    to_continuous,
+)
+from testbed.runner import simulate
 from testbed.runner.plant import make_plant, nominal_arm_model
-from testbed.scenarios import Scenario
+from testbed.scenarios import Scenario, Uncertainty
 from testbed.scenarios.regime import regime_name
+from testbed.scenarios.registry import FREE_INTRUSION_M
 
 #: The torque-level designs (no ``dsa_mu_literal``; ``dsa_mu_task`` on request).
 TORQUE_DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu")
@@ -73,12 +78,18 @@ def _law(arm: NominalArm, q: Array, qdot: Array, accel: Array) -> Array:
 
 
 def linearize_inverse_dynamics(scenario: Scenario, t: float, *, mass_scale: Array | None = None,
-                               inertia_scale: Array | None = None) -> ct.StateSpace:
-    """MuJoCo's linearization of a -> q through tau = M0(q)(qddot_d + a) + c0 at reference t.
+                               inertia_scale: Array | None = None,
+                               transform: Array | None = None,
+                               friction: bool = True) -> ct.StateSpace:
+    """MuJoCo's linearization of u -> q through tau = M0(q)(qddot_d + T u) + c0 at reference t.
 
     Over one control period tau is held: x+ = A_T x + B_T tau (``mjd_transitionFD`` of the
     perturbed arm, composed over the substeps), and the nominal law linearized at the
-    reference, delta tau = M0 delta a + T_x delta x, gives x+ = (A_T + B_T T_x) x + B_T M0 a.
+    reference, delta tau = M0 T delta u + T_x delta x, gives
+    x+ = (A_T + B_T T_x) x + B_T M0 T u (T = I when ``transform`` is None). ``friction=False``
+    drops MuJoCo's Coulomb friction (``frictionloss``) from the linearization: where a joint's
+    velocity crosses zero its constraint enters as a stiff damper (the cover is of the masses;
+    the friction is in the identified model).
     """
     realization = scenario.realize(0)
     if mass_scale is not None:
@@ -86,6 +97,8 @@ def linearize_inverse_dynamics(scenario: Scenario, t: float, *, mass_scale: Arra
     if inertia_scale is not None:
         realization = dataclasses.replace(realization, inertia_scale=np.asarray(inertia_scale))
     model = make_plant(scenario, realization, "torque")
+    if not friction:
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
     data = mujoco.MjData(model)
     arm = NominalArm(nominal_arm_model(scenario))
     traj = sample_trajectory(scenario.path, CONTROL_PERIOD_S, max(t + 0.01, 0.01))
@@ -110,8 +123,19 @@ def linearize_inverse_dynamics(scenario: Scenario, t: float, *, mass_scale: Arra
         down = _law(arm, q - dx[:3], qdot - dx[3:], qdd)
         t_x[:, j] = (up - down) / (2 * FD_STEP)
     c = np.hstack([np.eye(3), np.zeros((3, 3))])
-    return ct.ss(a_t + b_t @ t_x, b_t @ arm.mass_matrix(q), c, np.zeros((3, 3)),
+    gain = np.eye(3) if transform is None else np.asarray(transform, dtype=float)
+    return ct.ss(a_t + b_t @ t_x, b_t @ arm.mass_matrix(q) @ gain, c, np.zeros((3, 3)),
                  CONTROL_PERIOD_S)
+
+
+def input_transform(scenario: Scenario) -> Array:
+    """T = Mbar^-1/2, Mbar the nominal inertia matrix averaged over the cover's reference times."""
+    arm = NominalArm(nominal_arm_model(scenario))
+    traj = sample_trajectory(scenario.path, CONTROL_PERIOD_S, max(FAMILY_TIMES) + 0.01)
+    mean = np.mean([arm.mass_matrix(traj.q[int(round(t / CONTROL_PERIOD_S))])
+                    for t in FAMILY_TIMES], axis=0)
+    vals, vecs = np.linalg.eigh(mean)
+    return np.asarray(vecs @ np.diag(vals**-0.5) @ vecs.T, dtype=float)
 
 
 def identify_acceleration_plant(scenario: Scenario) -> ct.StateSpace:
@@ -120,16 +144,29 @@ def identify_acceleration_plant(scenario: Scenario) -> ct.StateSpace:
                                                    at="acceleration"))
 
 
-def prepare_torque(scenario: Scenario) -> DesignContext:
-    """Identify a -> q, cover the +-20 % family (held below the grid), linearize the barrier."""
-    plant_d = identify_acceleration_plant(scenario)
-    family = plant_family(plant_d, scenario, COVER_GRID, spread=scenario.uncertainty.spread,
-                          linearize=linearize_inverse_dynamics)
-    omega, nominal, responses = hold_below(family, plant_d, LOW_GRID)
+def prepare_torque(scenario: Scenario) -> tuple[DesignContext, Array]:
+    """Identify u -> q, cover the +-20 % family, linearize the barrier; the context and T.
+
+    The cover's grid starts at the lap frequency 2 pi / period_s and each member is held at
+    its value there below it (:func:`~testbed.design.regime_files.hold_below`): a frozen
+    linearization of a double integrator family has an unbounded relative error at low
+    frequency (19 at 0.1 rad/s against 0.6 at 1 rad/s), which no loop acting within a lap sees.
+    """
+    transform = input_transform(scenario)
+    accel = identify_acceleration_plant(scenario)
+    plant_d = ct.ss(accel.A, accel.B @ transform, accel.C, accel.D, accel.dt)
+    hold = 2 * np.pi / scenario.path.period_s
+    grid = np.logspace(np.log10(hold), 3, 50)
+    family = plant_family(plant_d, scenario, grid, spread=scenario.uncertainty.spread,
+                          linearize=functools.partial(linearize_inverse_dynamics,
+                                                      transform=transform, friction=False))
+    low = np.logspace(-3, np.log10(hold), 15, endpoint=False)
+    omega, nominal, responses = hold_below(family, plant_d, low)
     cover = ucover(nominal, responses, omega, order=COVER_ORDER, side="input")
-    return DesignContext(scenario=scenario, plant_discrete=plant_d,
-                         plant=to_continuous(plant_d), cover=cover,
-                         barrier=barrier_linearization(scenario), plant_hash=plant_hash(plant_d))
+    ctx = DesignContext(scenario=scenario, plant_discrete=plant_d, plant=to_continuous(plant_d),
+                        cover=cover, barrier=barrier_linearization(scenario),
+                        plant_hash=plant_hash(plant_d))
+    return ctx, transform
 
 
 def synthesize_torque(scenario: Scenario, names: Sequence[str] | None = None,
@@ -143,13 +180,13 @@ def synthesize_torque(scenario: Scenario, names: Sequence[str] | None = None,
     timings: dict[str, float] = {}
     start = time.perf_counter()
     say(verbose, f"regime {regime}: identifying a -> q through the nominal inverse dynamics ...")
-    ctx = prepare_torque(scenario)
+    ctx, transform = prepare_torque(scenario)
     timings["prepare"] = time.perf_counter() - start
     results: dict[str, dict[str, Any]] = {}
     for name in tuple(names or TORQUE_DESIGNS):
         t0 = time.perf_counter()
         results[name] = run_design(functools.partial(
-            _synthesize_and_save, name, ctx, out, verbose), name, verbose)
+            _synthesize_and_save, name, ctx, transform, out, verbose), name, verbose)
         timings[name] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
     write_manifest(out, regime, scenario, results, timings, cover=cover_summary(
@@ -157,27 +194,39 @@ def synthesize_torque(scenario: Scenario, names: Sequence[str] | None = None,
     return timings
 
 
-def _synthesize_and_save(name: str, ctx: DesignContext, out: Path, verbose: bool) -> list[Path]:
-    """Synthesize ``name``; store it only if its peak (gamma or mu) is below 1.
+def _synthesize_and_save(name: str, ctx: DesignContext, transform: Array, out: Path,
+                         verbose: bool) -> list[Path]:
+    """Synthesize ``name``; store it if its peak is below 1 and MuJoCo's closed loop holds.
 
-    A torque design that misses its own specification is not stored: ``hinf`` at gamma 2.40
-    diverged in MuJoCo (RMSE 100 mm), so a stored one would be picked up by ``paper_torque``
-    runs as the regime's own design.
+    The closed loop: nominal masses, the regime's scenario with the obstacle out of reach, the
+    whole run.
+
+    A stored torque design is picked up by ``paper_torque`` runs as the regime's own, so one
+    that misses its specification (``hinf`` at gamma 2.69) or fails in MuJoCo (``mu`` at mu
+    0.992: unstable at 3.7 s, under the Sec. V disturbance) is not stored.
     """
     design = synthesize(name, ctx, None, verbose)
     peak = float(design.synthesis["mu_peak"])
     if not peak < 1.0:
         raise SynthesisError(f"{name}: peak {peak:.4g} >= 1 at the torque level, not stored "
                              "(docs/regimes.md)")
-    return save_design(_at_torque(design), out)
+    design = _at_torque(design, transform)
+    check = dataclasses.replace(
+        ctx.scenario, name=f"{ctx.scenario.name}_check", uncertainty=Uncertainty(mode="none"),
+        obstacle=dataclasses.replace(ctx.scenario.obstacle, intrusion_m=FREE_INTRUSION_M))
+    run = simulate(check, lti_controller(design.spec), 0)
+    if run.diverged:
+        raise SynthesisError(f"{name}: peak {peak:.4g}, but the nominal closed loop in MuJoCo "
+                             f"({check.name}) failed: {run.failure}; not stored")
+    return save_design(design, out)
 
 
-def _at_torque(design: Any) -> Any:
+def _at_torque(design: Any, transform: Array) -> Any:
     """The design's spec as a torque-level acceleration design (runs via InverseDynamics)."""
     meta = dict(design.spec.metadata)
-    meta["synthesis"] = {**meta.get("synthesis", {}), "output": (
-        "joint acceleration a [rad/s^2]; tau = M0(q) a + c0(q, qdot) "
-        "(controllers/torque_outer.py)")}
-    design.spec = dataclasses.replace(design.spec, command_level="torque",
-                                      feedforward=REFERENCE_ACCELERATION, metadata=meta)
+    meta["synthesis"] = {**meta.get("synthesis", {}), TRANSFORM_KEY: transform.tolist(),
+                         "output": "u; tau = M0(q) (qddot_d + T u) + c0(q, qdot), T = "
+                                   "acceleration_transform (controllers/torque_outer.py)"}
+    design.spec = dataclasses.replace(design.spec, command_level="torque", feedforward=None,
+                                      metadata=meta)
     return design
