@@ -132,3 +132,11 @@ def test_the_code_is_pinned_and_a_resume_by_other_code_is_named(tmp_path: Path,
     monkeypatch.setattr(resume, "code_pin", lambda: {"version": "x", "source_sha256": "f" * 64})
     run_campaign(out, resume=True, progress=False, warn=warnings.append)
     assert any("with other code" in w and "ffffffffffff" in w for w in warnings)
+
+
+def test_a_regime_design_pins_its_files_in_the_regime_folder() -> None:
+    from testbed.campaign.pins import controller_pin
+
+    pin = controller_pin("paper_soft/mu")
+    assert set(pin["files"]) == {"paper_soft/mu.npz", "paper_soft/mu.json"}
+    assert all(len(digest) == 64 for digest in pin["files"].values())

@@ -39,7 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "docs" / "reference-report"
 FIGURES = ("frontier", "fig2_paths", "fig3_safe_set", "fig7_barrier", "fig8_mu_bounds",
            "fig9_torque", "fig10_tracking_error", "mc_histograms")
-TABLES = ("matched", "ledger", "falsification", "table2", "table3", "table4", "table5", "table5_paper", "scenarios")
+TABLES = ("matched", "ledger", "falsification", "regime_map", "table2", "table3", "table4",
+          "table5", "table5_paper", "scenarios")
 QUICK_ARGS = ("--runs", "20", "--quick", "--no-progress")
 _CACHE: dict[str, Reproduction] = {}
 
@@ -127,7 +128,7 @@ def test_every_figure_video_and_table_is_written(quick: Reproduction) -> None:
     assert len(by_id["ledger"]["rows"]) == len(_comparison(quick)["ledger"])
     for key in ("stages_s", "versions", "machine"):
         assert context[key]
-    for stage in ("synthesis", "scenarios", "frontier", "comparison", "falsification",
+    for stage in ("synthesis", "scenarios", "frontier", "comparison", "falsification", "regimes",
                   "analysis", "videos", "figures", "report", "total"):
         assert context["stages_s"][stage] >= 0.0
     for dep in ("mujoco", "numpy", "control", "matplotlib", "pillow"):

@@ -40,7 +40,9 @@ def _audit(event: str, args: tuple[Any, ...]) -> None:
 
 
 def stored_files(name: str) -> list[str]:
-    """Names of the stored controller files that building registered controller ``name`` opens.
+    """Stored controller files that building registered controller ``name`` opens.
+
+    Paths relative to ``controllers/synthesized/`` (a regime's designs: ``REGIME/NAME.npz``).
 
     A controller that fails to build opens what it opened before failing (its runs will be
     failure rows; a file that appears later then changes the pin).
@@ -60,7 +62,8 @@ def stored_files(name: str) -> list[str]:
         opened, _opened = _opened, None
     root = SYNTHESIZED_DIR.resolve()
     found = {Path(p).resolve() for p in opened}
-    return sorted(p.name for p in found if p.parent == root)
+    return sorted(p.relative_to(root).as_posix() for p in found
+                  if p.is_relative_to(root))  # a regime's designs: REGIME/NAME.npz
 
 
 def sha256_file(path: Path) -> str:

@@ -39,7 +39,8 @@ from testbed.campaign.cli import positive_int
 from testbed.errors import ReproduceError
 from testbed.scenarios import Scenario
 from testbed.study.report import write_report
-from testbed.study.reproduce_falsify import falsification_stage
+from testbed.study.report.layout import ROOT
+from testbed.study.reproduce_falsify import falsification_stage, regime_map_stage
 from testbed.study.reproduce_frontier import frontier_stage
 from testbed.study.reproduction import (
     COMPARISON,
@@ -225,6 +226,7 @@ def reproduce(config: ReproduceConfig) -> Reproduction:
     _timed(st, "frontier", lambda: frontier_stage(rep), pr)
     _timed(st, "comparison", lambda: _comparison(rep), pr)
     _timed(st, "falsification", lambda: falsification_stage(rep), pr)
+    _timed(st, "regimes", lambda: regime_map_stage(rep, ROOT / "docs" / "regimes"), pr)
     _timed(st, "analysis", lambda: _analysis(rep), pr)
     runs = _timed(st, "videos", lambda: _videos(rep), pr)
     _timed(st, "figures", lambda: _figures(rep, runs), pr)
@@ -251,6 +253,9 @@ def add_command(subparsers: Any) -> None:
     p.add_argument("--falsify-budget", type=positive_int, default=DEFAULT_FALSIFY_BUDGET,
                    help=f"simulations of each falsification search (default "
                    f"{DEFAULT_FALSIFY_BUDGET}; docs/falsification.md)")
+    p.add_argument("--regimes-from", type=Path, default=None, metavar="DIR",
+                   help="a stored regime sweep whose regime map the report shows (default: "
+                   "docs/regimes/ of the repository, when present)")
     p.add_argument("--quick", action="store_true",
                    help=f"small and fast: {QUICK_DURATION_S} s runs, 160x120 videos at 10 fps")
     p.add_argument("--fps", type=_positive_float, default=None,
@@ -275,7 +280,8 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
     return ReproduceConfig(out=args.out, runs=args.runs, quick=args.quick, fps=args.fps,
                            size=args.size, seed=args.seed, controllers=names,
                            workers=args.workers, progress=not args.no_progress,
-                           frontier_runs=args.frontier_runs, falsify_budget=args.falsify_budget)
+                           frontier_runs=args.frontier_runs, falsify_budget=args.falsify_budget,
+                           regimes_from=args.regimes_from)
 
 
 def run_command(args: argparse.Namespace) -> int | None:

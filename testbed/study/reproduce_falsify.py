@@ -1,4 +1,4 @@
-"""The ``falsification`` stage of ``reproduce``: the worst case each safety-aware design can meet.
+"""The ``falsification`` and ``regimes`` stages of ``reproduce``: worst cases, and the regime map.
 
 For every design of the study among :data:`FALSIFIED` the stage runs
 :func:`testbed.study.falsify.falsify` on ``paper`` (CMA-ES over the uncertainty box,
@@ -7,10 +7,18 @@ and the mapped mu worst case), writes each search under ``OUT/falsification/NAME
 ``worst.toml`` replays with ``run --scenario-file``) and keeps the results for the report's
 table, where each worst min h stands beside the comparison's ``--runs``-run Monte Carlo minimum.
 ``--quick``: :data:`QUICK_BUDGET` simulations each.
+
+The ``regimes`` stage reads the regime map of a stored regime sweep (``--regimes-from DIR``,
+default the repository's ``docs/regimes/``), which ``reproduce`` does not re-run (a sweep over
+four regimes takes longer than the whole reproduction); the report names its source.
 """
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
+from testbed.errors import ReproduceError
 from testbed.study.falsify import falsify
 from testbed.study.falsify_files import write_falsify
 from testbed.study.reproduction import Reproduction
@@ -41,3 +49,26 @@ def campaign_minima(rep: Reproduction) -> dict[str, float]:
         if h is not None and row.get("failure") is None:
             out[row["controller"]] = min(h, out.get(row["controller"], h))
     return out
+
+
+def regime_map_stage(rep: Reproduction, default: Path) -> None:
+    """The regime map of the stored sweep ``--regimes-from`` (default ``default``), if any.
+
+    Raises
+    ------
+    ReproduceError
+        ``--regimes-from`` names a folder without a ``sweep.json`` holding a regime map.
+
+    """
+    where = rep.config.regimes_from or default
+    path = Path(where) / "sweep.json"
+    if not path.is_file():
+        if rep.config.regimes_from is not None:
+            raise ReproduceError(f"--regimes-from {where}: no sweep.json there (run `python -m "
+                                 "testbed sweep --regimes ... --out DIR`)")
+        return
+    try:
+        entries = json.loads(path.read_text(encoding="utf-8"))["regime_map"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ReproduceError(f"{path}: not a regime sweep with a regime_map ({exc})") from None
+    rep.regime_map = {"source": str(path), "entries": entries}

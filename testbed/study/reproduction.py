@@ -66,6 +66,9 @@ class ReproduceConfig:
         :data:`QUICK_FRONTIER_RUNS`).
     falsify_budget : int
         Simulations of each falsification search (``testbed.study.reproduce_falsify``).
+    regimes_from : Path or None
+        A stored regime sweep (``sweep.json`` with its ``regime_map``) whose map the report
+        shows; None: the repository's ``docs/regimes/`` when present.
 
     """
 
@@ -80,6 +83,7 @@ class ReproduceConfig:
     progress: bool = False
     frontier_runs: int = DEFAULT_FRONTIER_RUNS
     falsify_budget: int = DEFAULT_FALSIFY_BUDGET
+    regimes_from: Path | None = None
 
     @property
     def video_fps(self) -> float:
@@ -96,6 +100,7 @@ class ReproduceConfig:
         """Plain-data form, with the resolved fps [1/s] and size [px]."""
         d = dataclasses.asdict(self)
         d.update(out=str(self.out), fps=self.video_fps, size=list(self.video_size),
+                 regimes_from=None if self.regimes_from is None else str(self.regimes_from),
                  controllers=None if self.controllers is None else list(self.controllers))
         return d
 
@@ -134,6 +139,9 @@ class Reproduction:
         The matched-safety sweep (:func:`testbed.study.frontier_files.frontier_dict`).
     falsification : list of dict
         One ``falsify.json`` per searched design (:mod:`testbed.study.reproduce_falsify`).
+    regime_map : dict
+        ``{"source": path, "entries": [...]}``: the regime map of a stored regime sweep
+        (``python -m testbed sweep --regimes ...``; ``--regimes-from``), empty if none.
 
     """
 
@@ -151,3 +159,4 @@ class Reproduction:
     figures: dict[str, Any] = field(default_factory=dict)
     frontier: dict[str, Any] = field(default_factory=dict)
     falsification: list[dict[str, Any]] = field(default_factory=list)
+    regime_map: dict[str, Any] = field(default_factory=dict)

@@ -18,8 +18,8 @@ from testbed.study.fmt import DOES_NOT_HOLD, HOLDS
 from testbed.study.report.layout import LINKED
 
 #: The tables of the context, in the order the report shows them.
-TABLE_ORDER = ("matched", "ledger", "table2", "table3", "table4", "table5", "falsification",
-               "table5_paper", "success_sensitivity", "scenarios")
+TABLE_ORDER = ("matched", "ledger", "table2", "table3", "table4", "regime_map", "table5",
+               "falsification", "table5_paper", "success_sensitivity", "scenarios")
 _CSS = """
 body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;
 color:#222;line-height:1.4}

@@ -196,6 +196,28 @@ def _matched(rep: Reproduction) -> Table | None:
                   "the ideal's on the same seed. Knob grid: testbed.study.frontier.PAPER_GRIDS.")
 
 
+def _regime_map(rep: Reproduction) -> Table | None:
+    """Per claim (Table IV's degradation and robust stability), per regime: the verdict."""
+    entries = rep.regime_map.get("entries") if rep.regime_map else None
+    if not entries:
+        return None
+    regimes = list(dict.fromkeys(e["regime"] for e in entries))
+    claims = list(dict.fromkeys(e["claim"] for e in entries))
+    cell = {(e["claim"], e["regime"]): e for e in entries}
+    rows = []
+    for c in claims:
+        first = next(e for e in entries if e["claim"] == c)
+        rows.append([c, first["paper"]] + [
+            f"{cell[(c, g)]['verdict']}: {cell[(c, g)]['ours']}" if (c, g) in cell else "-"
+            for g in regimes])
+    return _table("regime_map", "Regime map: Table IV's robustness claims in each regime",
+                  ["claim", "paper", *regimes], rows,
+                  f"From the stored regime sweep {rep.regime_map['source']} (`python -m testbed "
+                  "sweep --regimes ...`, docs/regimes.md), not re-run by this reproduction. "
+                  "Degradation: the worst +-20 % mass/inertia corner against nominal masses, "
+                  "obstacle-free twins of each regime.")
+
+
 def all_tables(rep: Reproduction) -> list[Table]:
     """The claims ledger, Tables II-V (paper beside measured) and the scenario table.
 
@@ -208,13 +230,15 @@ def all_tables(rep: Reproduction) -> list[Table]:
     -------
     list of dict
         Tables ``matched`` (when the reproduction swept the frontier), ``ledger``, ``table2``,
-        ``table3``, ``table4``, ``table5``, ``falsification`` (when it ran), ``table5_paper``,
+        ``table3``, ``table4``, ``regime_map`` (when a stored sweep is found), ``table5``,
+        ``falsification`` (when it ran), ``table5_paper``,
         ``success_sensitivity``, ``scenarios``, in that order.
 
     """
     matched = _matched(rep)
     worst = ([falsification_table(rep.falsification, campaign_minima(rep))]
              if rep.falsification else [])
+    regimes = _regime_map(rep)
     return [*([matched] if matched else []), _ledger(rep), _table_ii(rep), _table_iii(rep),
-            _table_iv(rep), _table_v(rep), *worst, _paper_table_v(), _success_sensitivity(rep),
-            _scenarios(rep)]
+            _table_iv(rep), *([regimes] if regimes else []), _table_v(rep), *worst,
+            _paper_table_v(), _success_sensitivity(rep), _scenarios(rep)]
