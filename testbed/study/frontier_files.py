@@ -117,6 +117,13 @@ def figure(data: dict[str, Any], path: Path) -> FigureFiles:
         ax.set_xlabel(label)
         ax.set_ylabel("RMSE [mm]")
         ax.grid(alpha=0.3)
+    rates = [p["violation_rate"] for pts in data["curves"].values() for p in pts
+             if p.get("violation_rate") is not None]
+    left.set_xlim(-0.1, max(2.0, 150 * max(rates, default=0.0)))  # the designs' range, in %
+    top = max((p["rmse_m"] for pts in data["curves"].values() for p in pts
+               if p["rmse_m"] is not None), default=None)
+    if top is not None:
+        left.set_ylim(0.0, 1.1e3 * top)
     right.axvline(0.0, color="0.5", lw=0.8)
     left.legend(fontsize=8)
     fig.suptitle(f"Matched safety on {data['scenario']['name']}: {data['runs']} runs per point")
