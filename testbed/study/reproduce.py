@@ -249,7 +249,7 @@ def add_command(subparsers: Any) -> None:
                    help=f"Monte Carlo runs per controller (default {DEFAULT_RUNS})")
     p.add_argument("--frontier-runs", type=positive_int, default=DEFAULT_FRONTIER_RUNS,
                    help=f"seeds per knob value of the matched-safety sweep (default "
-                   f"{DEFAULT_FRONTIER_RUNS}; the reference report: 1000)")
+                   f"{DEFAULT_FRONTIER_RUNS}; docs/comparison.md holds the 1000-run sweep)")
     p.add_argument("--falsify-budget", type=positive_int, default=DEFAULT_FALSIFY_BUDGET,
                    help=f"simulations of each falsification search (default "
                    f"{DEFAULT_FALSIFY_BUDGET}; docs/falsification.md)")

@@ -19,7 +19,7 @@ from testbed.scenarios import Scenario
 #: :data:`DEFAULT_FRONTIER_RUNS` so that ``reproduce`` takes about 10 min on 2 cores.
 DEFAULT_RUNS = 200
 #: Seeds per knob value of the default matched-safety sweep (``--frontier-runs``).
-DEFAULT_FRONTIER_RUNS = 100
+DEFAULT_FRONTIER_RUNS = 50
 #: Simulations per design of the falsification stage (``--falsify-budget``).
 DEFAULT_FALSIFY_BUDGET = 60
 #: Seeds per knob value of the sweep in ``--quick`` mode (in memory, one knob value each).

@@ -136,6 +136,7 @@ def _command(rep: Reproduction) -> str:
     """The command line that makes this report."""
     cfg = rep.config
     return ("python -m testbed reproduce --out " + str(cfg.out) + f" --runs {cfg.runs}"
+            f" --frontier-runs {cfg.frontier_runs} --falsify-budget {cfg.falsify_budget}"
             + (" --quick" if cfg.quick else "") + f" --seed {cfg.seed} --fps "
             f"{cfg.video_fps:g} --size {cfg.video_size[0]}x{cfg.video_size[1]}")
 
