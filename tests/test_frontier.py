@@ -145,3 +145,11 @@ def test_a_stored_frontier_is_read_back_only_for_its_own_scenario(frontier, scen
     (tmp_path / "frontier.json").write_text("[1, 2]")
     with pytest.raises(TestbedError, match="not a frontier.json"):
         read_frontier(tmp_path)
+
+
+def test_a_row_at_the_lowest_swept_knob_is_marked(frontier) -> None:
+    for row in matched(frontier, 0.0):
+        points = frontier.curves[row["controller"]]
+        lowest = min(p.margin_m for p in points)
+        assert row["at_grid_floor"] == (row["point"] is not None
+                                        and row["point"].margin_m == lowest)

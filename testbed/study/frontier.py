@@ -224,7 +224,11 @@ def success_rate_vs_ideal(point: Point, ideal: IdealStudy, rate: float,
 
 
 def matched(frontier: Frontier, rate: float = 0.0) -> list[dict[str, Any]]:
-    """Each controller at its smallest knob value with violation rate <= ``rate``."""
+    """Each controller at its smallest knob value with violation rate <= ``rate``.
+
+    ``at_grid_floor`` marks a row whose knob is the lowest value swept: a smaller one might be
+    as safe, so the row may be conservative (widen the grid downwards to know).
+    """
     out = []
     for name, points in frontier.curves.items():
         ok = [p for p in points if p.violation_rate <= rate + 1e-12]
@@ -235,7 +239,8 @@ def matched(frontier: Frontier, rate: float = 0.0) -> list[dict[str, Any]]:
         level = best.violation_rate if best else rate
         success = (None if best is None else
                    success_rate_vs_ideal(best, frontier.ideal, level))
+        floor = best is not None and best.margin_m == min(p.margin_m for p in points)
         out.append({"controller": name, "knob": frontier.knobs[name],
                     "point": best, "ideal": ref, "ratio_to_ideal": ratio,
-                    "success_rate_vs_ideal": success})
+                    "success_rate_vs_ideal": success, "at_grid_floor": floor})
     return out

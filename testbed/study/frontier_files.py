@@ -89,7 +89,8 @@ def markdown(data: dict[str, Any]) -> str:
                 lines.append(f"| {row['controller']} | none of the grid | | | | | | | | | |")
                 continue
             lines.append(
-                f"| {row['controller']} | {row['knob']} = {_mm(p['margin_m'])} "
+                f"| {row['controller']} | {row['knob']} = {_mm(p['margin_m'])}"
+                f"{' (grid floor)' if row.get('at_grid_floor') else ''} "
                 f"| {p['violated']} / {p['runs']} | {p['failed']} | {_mm(p['rmse_m'])} "
                 f"| {_mm(p['window_rmse_m'])} | {_mm(p['max_error_m'])} "
                 f"| {fmt.number(p['tv_u_window'])} | {_mm(ideal['rmse_m'] if ideal else None)}"

@@ -177,7 +177,8 @@ def _matched(rep: Reproduction) -> Table | None:
         if p is None:
             rows.append([name, ROLES.get(name, ""), "none of its grid", "", "", "", "", ""])
             continue
-        rows.append([name, ROLES.get(name, ""), f"{row['knob']} = {_f(p['margin_m'], 1e3)}",
+        floor = " (grid's lowest)" if row.get("at_grid_floor") else ""
+        rows.append([name, ROLES.get(name, ""), f"{row['knob']} = {_f(p['margin_m'], 1e3)}{floor}",
                      _f(p["rmse_m"], 1e3), _f(p["window_rmse_m"], 1e3),
                      _f(p["max_error_m"], 1e3), _f(row["ratio_to_ideal"]),
                      _f(row.get("success_rate_vs_ideal"), 100)])
@@ -193,7 +194,10 @@ def _matched(rep: Reproduction) -> Table | None:
                   f"{_f(margin, 1e3)} mm and has RMSE "
                   f"{_f(ideal['rmse_m'] if ideal else None, 1e3)} mm. Success vs ideal: "
                   f"completed, min h >= 0, RMSE <= {data.get('success_ratio_to_ideal', 1.5):g} x "
-                  "the ideal's on the same seed. Knob grid: testbed.study.frontier.PAPER_GRIDS.")
+                  "the ideal's on the same seed. Knob grid: testbed.study.frontier.PAPER_GRIDS, "
+                  "three values per design around its 1000-run result; a row at its grid's "
+                  "lowest value may be safe with less margin on fewer seeds, so its RMSE and ratio "
+                  "are upper bounds (docs/comparison.md holds the 1000-run table).")
 
 
 def _regime_map(rep: Reproduction) -> Table | None:
