@@ -5,6 +5,8 @@ and its JSON sidecar by :func:`controllers.lti_spec.load_lti` (schema there). Th
 stacks ``G = [[A, B], [C, D]]`` once and updates ``[x+; u] = G [x; y]`` with one matrix
 product into preallocated buffers each step. :meth:`LTIController.back_calculate` (anti-windup)
 makes the state consistent with a command changed after the step (a safety filter, a clip).
+Other people's controllers come in through :func:`from_statespace` (python-control) and
+:func:`save_lti`, defined in :mod:`controllers.lti_import` and handed on here.
 """
 
 from __future__ import annotations
@@ -15,10 +17,13 @@ import numpy as np
 
 from controllers.base import Controller, ControllerContext, Observation
 from controllers.batched import BatchedLTI, BatchPolicy
+from controllers.lti_import import from_statespace, save_lti
 from controllers.lti_spec import LTISpec
 from controllers.measurements import MEASUREMENTS, RowSource, Writer
 from testbed.arm.types import Array
 from testbed.errors import ControllerError
+
+__all__ = ["LTIController", "from_statespace", "save_lti"]
 
 #: The input group that back-calculation corrects: the error channel of the command.
 ERROR_CHANNEL = "tracking_error"
