@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import control
 import mujoco
@@ -33,6 +35,7 @@ from testbed.arm.model import CONTROL_PERIOD_S, actuator_ids, substeps
 from testbed.arm.reference import sample_trajectory
 from testbed.arm.types import Array
 from testbed.runner import simulate
+from testbed.runner.log import RunResult
 from testbed.runner.plant import make_plant
 from testbed.scenarios import SCENARIOS, Scenario
 
@@ -104,6 +107,51 @@ def identification_scenario(scenario: Scenario) -> Scenario:
                                path=scenario.path)
 
 
+#: The exciting controller of :func:`excitation_runs` (its own type comes back).
+LawT = TypeVar("LawT", bound=Controller)
+
+
+def excitation_runs(base: Scenario, window: tuple[float, float],
+                    make_law: Callable[[Array], LawT], *, amplitude: float, hold: int,
+                    seed: int, what: str) -> tuple[Array, LawT, RunResult, RunResult]:
+    """The PRBS excitation run on ``base`` up to the window's end, and its zero-signal twin.
+
+    Parameters
+    ----------
+    base : Scenario
+        The plant to excite (cut to ``window[1] + 0.01`` s).
+    window : (float, float)
+        The identification window [s].
+    make_law : callable
+        Signal (N, 3) -> the exciting controller.
+    amplitude, hold, seed
+        Of :func:`prbs` (and the runs' seed).
+    what : str
+        Named in the error of a diverged run.
+
+    Returns
+    -------
+    signal, law, excited, baseline
+        The PRBS, the excited run's controller, and both runs.
+
+    Raises
+    ------
+    SynthesisError
+        If either run diverged.
+
+    """
+    run_s = window[1] + 0.01
+    run = dataclasses.replace(base, duration_s=run_s, settle_window_s=(0.0, run_s))
+    signal = prbs(int(round(run_s / CONTROL_PERIOD_S)), hold, amplitude, seed)
+    law = make_law(signal)
+    excited = simulate(run, law, seed=seed)
+    baseline = simulate(run, make_law(np.zeros_like(signal)), seed=seed)
+    for result in (excited, baseline):
+        if result.diverged:
+            raise SynthesisError(f"{what} run diverged: {result.failure}")
+    return signal, law, excited, baseline
+
+
 def collect_data(
     scenario: Scenario | None = None,
     *,
@@ -114,15 +162,8 @@ def collect_data(
 ) -> IdentificationData:
     """Run the excitation on the (nominal) plant and cut the identification window."""
     base = scenario or SCENARIOS.get("nominal")
-    run_s = window[1] + 0.01
-    run = dataclasses.replace(base, duration_s=run_s, settle_window_s=(0.0, run_s))
-    n = int(round(run_s / CONTROL_PERIOD_S))
-    signal = prbs(n, hold, amplitude, seed)
-    excited = simulate(run, Excitation(signal), seed=seed)
-    baseline = simulate(run, Excitation(np.zeros_like(signal)), seed=seed)
-    for result in (excited, baseline):
-        if result.diverged:
-            raise SynthesisError(f"identification run diverged: {result.failure}")
+    _, _, excited, baseline = excitation_runs(base, window, Excitation, amplitude=amplitude,
+                                              hold=hold, seed=seed, what="identification")
     # The baseline removes what the reference itself does to q (servo lag under the
     # reference acceleration), which is not explained by the excitation and biases N4SID.
     dq = excited.log.q - baseline.log.q

@@ -15,7 +15,6 @@ sensor noise), so closing the loop does not bias the subspace estimate.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Literal
 
 import control
@@ -29,11 +28,10 @@ from testbed.design.identify import (
     DEFAULT_HOLD,
     DEFAULT_WINDOW,
     IdentificationData,
+    excitation_runs,
     identification_scenario,
     identify_outer_loop,
-    prbs,
 )
-from testbed.runner import simulate
 from testbed.scenarios import Scenario
 
 #: PRBS amplitude on the motor torque [N m] (against 20-60 N m limits): at 0.5 N m Coulomb
@@ -83,17 +81,9 @@ def collect_torque_data(scenario: Scenario, *, window: tuple[float, float] = DEF
     ``"acceleration"``: it is added to the acceleration command a [rad/s^2] of the law
     tau = M0 a + c0, and du is the deviation of a (the excitation and the PD's answer).
     """
-    base = identification_scenario(scenario)
-    run_s = window[1] + 0.01
-    run = dataclasses.replace(base, duration_s=run_s, settle_window_s=(0.0, run_s))
-    n = int(round(run_s / CONTROL_PERIOD_S))
-    signal = prbs(n, hold, amplitude, seed)
-    law = TorqueExcitation(signal, at=at)
-    excited = simulate(run, law, seed=seed)
-    baseline = simulate(run, TorqueExcitation(np.zeros_like(signal), at=at), seed=seed)
-    for result in (excited, baseline):
-        if result.diverged:
-            raise SynthesisError(f"torque identification run diverged: {result.failure}")
+    signal, law, excited, baseline = excitation_runs(
+        identification_scenario(scenario), window, lambda s: TorqueExcitation(s, at=at),
+        amplitude=amplitude, hold=hold, seed=seed, what="torque identification")
     dq = excited.log.q - baseline.log.q
     dt = CONTROL_PERIOD_S
     k0, k1 = int(round(window[0] / dt)), int(round(window[1] / dt))
