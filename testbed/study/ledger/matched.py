@@ -20,7 +20,7 @@ Success is relative to the ideal on the same seed (``success_rate_vs_ideal``, ru
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from testbed.study import fmt
@@ -80,9 +80,30 @@ def _over(r: Comparison) -> str:
 
 
 def _judge(r: Comparison, needs: tuple[str, ...], claim: str, paper: str,
-           measure: Any) -> Entry:
+           measure: Callable[[], Measured], source: str = SOURCE) -> Entry:
+    """:func:`judge` with the swept designs as the study's controllers."""
     names = {"controllers": list(_rows(r)) if r.get("matched") else []}
-    return judge(names, needs, claim, SOURCE, paper, measure)
+    return judge(names, needs, claim, source, paper, measure)
+
+
+def _each_dsa(r: Comparison, claim: str, paper: str,
+              measure: Callable[[str], Measured]) -> list[Entry]:
+    """One entry per realization of DSA-mu: ``"claim [dsa, what it is]"``."""
+    return [_judge(r, (dsa,), f"{claim} [{dsa}, {what}]", paper,
+                   lambda dsa=dsa: measure(dsa))  # type: ignore[misc]
+            for dsa, what in DSA_ROWS.items()]
+
+
+def _safe_rmses(r: Comparison, names: Iterable[str]) -> dict[str, float]:
+    """RMSE [m] of each of ``names`` swept with a zero-violation knob value (others left out)."""
+    out = {}
+    for name in names:
+        if name in _rows(r):
+            try:
+                out[name] = _rmse(r, name)
+            except MissingInput:
+                continue  # a design that is never safe on its grid takes no rank
+    return out
 
 
 def _reduction(a: float, b: float) -> float:
@@ -108,105 +129,73 @@ def rmse_reduction(r: Comparison) -> list[Entry]:
 
 def lowest_rmse(r: Comparison) -> list[Entry]:
     """Ordering: each DSA-mu has the lowest RMSE of every design at zero violations."""
-    out = []
-    for dsa, what in DSA_ROWS.items():
-        def measure(dsa: str = dsa) -> Measured:
-            vals = {}
-            for name in _rows(r):
-                try:
-                    vals[name] = _rmse(r, name)
-                except MissingInput:
-                    continue  # a design that is never safe on its grid takes no rank
-            ranked = sorted(vals, key=vals.__getitem__)
-            ours = vals.get(dsa)
-            if ours is None:
-                _rmse(r, dsa)  # raises the named MissingInput
-            rank = ranked.index(dsa) + 1
-            top = ", ".join(f"{n} {fmt.mm(vals[n])}" for n in ranked[:3])
-            return (f"{dsa} {fmt.mm(ours)}, rank {rank} of {len(ranked)}; lowest: {top}",
-                    fmt.holds(rank == 1), f"{_over(r)}; " + _ideal(r))
-        out.append(_judge(r, (dsa,), f"DSA-mu has the lowest RMSE of all controllers [{dsa}, "
-                          f"{what}]", "lowest", measure))
-    return out
+    def measure(dsa: str) -> Measured:
+        ours = _rmse(r, dsa)  # a DSA-mu never safe on its grid: the named MissingInput
+        vals = _safe_rmses(r, _rows(r))
+        ranked = sorted(vals, key=vals.__getitem__)
+        rank = ranked.index(dsa) + 1
+        top = ", ".join(f"{n} {fmt.mm(vals[n])}" for n in ranked[:3])
+        return (f"{dsa} {fmt.mm(ours)}, rank {rank} of {len(ranked)}; lowest: {top}",
+                fmt.holds(rank == 1), f"{_over(r)}; " + _ideal(r))
+    return _each_dsa(r, "DSA-mu has the lowest RMSE of all controllers", "lowest", measure)
 
 
 def table_v_rmse(r: Comparison) -> list[Entry]:
     """Value: each DSA-mu's mean RMSE [m] at zero violations against the paper's 8.0 mm."""
-    out = []
-    for dsa, what in DSA_ROWS.items():
-        def measure(dsa: str = dsa) -> Measured:
-            mean = _rmse(r, dsa)
-            return (f"{_at(r, dsa)} ({_over(r)})", fmt.value_holds(mean, 0.0080), _ideal(r))
-        out.append(_judge(r, (dsa,), f"Table V: DSA-mu RMSE 0.0080 m [{dsa}, {what}]",
-                          "8.0 mm", measure))
-    return out
+    def measure(dsa: str) -> Measured:
+        return (f"{_at(r, dsa)} ({_over(r)})", fmt.value_holds(_rmse(r, dsa), 0.0080),
+                _ideal(r))
+    return _each_dsa(r, "Table V: DSA-mu RMSE 0.0080 m", "8.0 mm", measure)
 
 
 def rmse_vs_best_baseline(r: Comparison) -> list[Entry]:
     """Value: each DSA-mu's RMSE [%] below the best safety-aware baseline's, both matched."""
-    out = []
-    for dsa, what in DSA_ROWS.items():
-        def measure(dsa: str = dsa) -> Measured:
-            base = {}
-            for name in BASELINES:
-                if name in _rows(r):
-                    try:
-                        base[name] = _rmse(r, name)
-                    except MissingInput:
-                        continue
-            if not base:
-                raise MissingInput("no safety-aware baseline (" + ", ".join(BASELINES)
-                                   + ") with zero violations in the sweep")
-            best = min(base, key=base.__getitem__)
-            red = _reduction(_rmse(r, dsa), base[best])
-            return (f"{red:.1f} % vs {_at(r, best)} ({_over(r)})", fmt.value_holds(red, 35.2),
-                    "baselines at zero violations: " + ", ".join(sorted(base)))
-        out.append(_judge(r, (dsa,), f"35.2 % lower RMSE than the best baseline [{dsa}, "
-                          f"{what}]", "35.2 %", measure))
-    return out
+    def measure(dsa: str) -> Measured:
+        base = _safe_rmses(r, BASELINES)
+        if not base:
+            raise MissingInput("no safety-aware baseline (" + ", ".join(BASELINES)
+                               + ") with zero violations in the sweep")
+        best = min(base, key=base.__getitem__)
+        red = _reduction(_rmse(r, dsa), base[best])
+        return (f"{red:.1f} % vs {_at(r, best)} ({_over(r)})", fmt.value_holds(red, 35.2),
+                "baselines at zero violations: " + ", ".join(sorted(base)))
+    return _each_dsa(r, "35.2 % lower RMSE than the best baseline", "35.2 %", measure)
 
 
 def min_clearance(r: Comparison) -> list[Entry]:
     """Value: each DSA-mu's smallest clearance min h + d_s [m] over the runs, against 8.0 cm."""
     d_s = r["scenario"]["obstacle"]["safety_distance"]
-    out = []
-    for dsa, what in DSA_ROWS.items():
-        def measure(dsa: str = dsa) -> Measured:
-            runs = [h for h in _point(r, dsa)["min_h_runs"] if h is not None]
-            if not runs:
-                raise MissingInput(f"no per-run min h for {dsa} in the sweep")
-            low = min(runs) + d_s
-            return (f"min {fmt.cm(low)} over {len(runs)} runs at {_rows(r)[dsa]['knob']} = "
-                    f"{fmt.mm(_point(r, dsa)['margin_m'])}", fmt.value_holds(low, 0.080),
-                    f"clearance = h + d_s, d_s = {100 * d_s:.1f} cm here")
-        out.append(_judge(r, (dsa,), f"min clearance 8.0 cm [{dsa}, {what}]", "8.0 cm",
-                          measure))
-    return out
+
+    def measure(dsa: str) -> Measured:
+        runs = [h for h in _point(r, dsa)["min_h_runs"] if h is not None]
+        if not runs:
+            raise MissingInput(f"no per-run min h for {dsa} in the sweep")
+        low = min(runs) + d_s
+        return (f"min {fmt.cm(low)} over {len(runs)} runs at {_rows(r)[dsa]['knob']} = "
+                f"{fmt.mm(_point(r, dsa)['margin_m'])}", fmt.value_holds(low, 0.080),
+                f"clearance = h + d_s, d_s = {100 * d_s:.1f} cm here")
+    return _each_dsa(r, "min clearance 8.0 cm", "8.0 cm", measure)
 
 
 def success_rate(r: Comparison) -> list[Entry]:
     """Value and ordering: each DSA-mu's success rate vs the ideal near 98.9 %, the highest."""
-    out = []
-    for dsa, what in DSA_ROWS.items():
-        def measure(dsa: str = dsa) -> Measured:
-            _point(r, dsa)
-            rates = {n: row["success_rate_vs_ideal"] for n, row in _rows(r).items()
-                     if row["point"] is not None and row.get("success_rate_vs_ideal") is not None}
-            if dsa not in rates:
-                raise MissingInput(f"no per-run RMSE for {dsa} in the sweep")
-            best = max(rates, key=rates.__getitem__)
-            d = rates[dsa]
-            verdict, reason = all_of([
-                (f"value {100 * d:.1f} % vs 98.9 %", fmt.value_holds(100 * d, 98.9)),
-                (f"highest ({best})", fmt.holds(d >= rates[best]))])
-            return (f"{100 * d:.1f} % of {_point(r, dsa)['runs']} runs; highest: {best} "
-                    f"{100 * rates[best]:.1f} %", verdict,
-                    f"{reason}; success: completed, min h >= 0, RMSE <= "
-                    f"{r['matched'].get('success_ratio_to_ideal', 1.5):g} x the ideal's on the "
-                    "same seed")
-        out.append(_judge(r, (dsa,), f"success rate 98.9 %, the highest [{dsa}, {what}]",
-                          "98.9 %", measure))
-    return out
+    def measure(dsa: str) -> Measured:
+        _point(r, dsa)
+        rates = {n: row["success_rate_vs_ideal"] for n, row in _rows(r).items()
+                 if row["point"] is not None and row.get("success_rate_vs_ideal") is not None}
+        if dsa not in rates:
+            raise MissingInput(f"no per-run RMSE for {dsa} in the sweep")
+        best = max(rates, key=rates.__getitem__)
+        d = rates[dsa]
+        verdict, reason = all_of([
+            (f"value {100 * d:.1f} % vs 98.9 %", fmt.value_holds(100 * d, 98.9)),
+            (f"highest ({best})", fmt.holds(d >= rates[best]))])
+        return (f"{100 * d:.1f} % of {_point(r, dsa)['runs']} runs; highest: {best} "
+                f"{100 * rates[best]:.1f} %", verdict,
+                f"{reason}; success: completed, min h >= 0, RMSE <= "
+                f"{r['matched'].get('success_ratio_to_ideal', 1.5):g} x the ideal's on the "
+                "same seed")
+    return _each_dsa(r, "success rate 98.9 %, the highest", "98.9 %", measure)
 
 
 def static_law_matches(r: Comparison) -> list[Entry]:
@@ -215,7 +204,6 @@ def static_law_matches(r: Comparison) -> list[Entry]:
         a, b = _rmse(r, "pd_repulsive"), _rmse(r, "dsa_mu")
         return (f"{_at(r, 'pd_repulsive')} vs {_at(r, 'dsa_mu')} ({_over(r)})",
                 fmt.holds(a < b), _ideal(r))
-    return [judge({"controllers": list(_rows(r)) if r.get("matched") else []},
-                  ("pd_repulsive", "dsa_mu"), "a static repulsive law (pd_repulsive) tracks "
-                  "better than the paper's DSA-mu at equal safety", "this testbed (README)", "-",
-                  measure)]
+    return [_judge(r, ("pd_repulsive", "dsa_mu"), "a static repulsive law (pd_repulsive) "
+                   "tracks better than the paper's DSA-mu at equal safety", "-", measure,
+                   source="this testbed (README)")]
