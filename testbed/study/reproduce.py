@@ -5,12 +5,12 @@ Stages, in order, each timed (``reproduce.json`` and the report list the wall ti
 1. ``synthesis``: only the designs whose files are missing from ``controllers/synthesized/``;
 2. ``scenarios``: every registered scenario, every controller of the study, one seeded run;
 3. ``frontier``: the matched-safety sweep on ``paper`` (``--frontier-runs`` seeds per knob
-   value; :mod:`testbed.study.reproduce_frontier`), the table and figure the report leads with;
+   value; :mod:`testbed.study.reproduce_stages`), the table and figure the report leads with;
 4. ``comparison``: :func:`testbed.study.compare.run_study` on ``paper`` (single runs, robustness,
    the Monte Carlo of ``--runs`` realizations; Tables II, IV, V and the claims ledger, judged
    also at matched safety on the frontier's data);
    ``falsification``: the worst case in the uncertainty box of each safety-aware design
-   (:mod:`testbed.study.reproduce_falsify`, ``--falsify-budget`` simulations each);
+   (:mod:`testbed.study.reproduce_stages`, ``--falsify-budget`` simulations each);
 5. ``analysis``: :func:`testbed.design.analysis.analyze` (Table III, Fig. 8);
 6. ``videos``: one mp4 per controller, and the side-by-side mp4 of ``dsa_mu``, ``mu_cbf``,
    ``mu``; the per-controller recordings are the runs the figures are drawn from;
@@ -40,8 +40,7 @@ from testbed.errors import ReproduceError
 from testbed.scenarios import Scenario
 from testbed.study.report import write_report
 from testbed.study.report.layout import ROOT
-from testbed.study.reproduce_falsify import falsification_stage, regime_map_stage
-from testbed.study.reproduce_frontier import frontier_stage
+from testbed.study.reproduce_stages import falsification_stage, frontier_stage, regime_map_stage
 from testbed.study.reproduction import (
     COMPARISON,
     DEFAULT_FALSIFY_BUDGET,

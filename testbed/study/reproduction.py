@@ -65,7 +65,7 @@ class ReproduceConfig:
         Seeds per knob value of the matched-safety sweep (``--quick``: at most
         :data:`QUICK_FRONTIER_RUNS`).
     falsify_budget : int
-        Simulations of each falsification search (``testbed.study.reproduce_falsify``).
+        Simulations of each falsification search (``testbed.study.reproduce_stages``).
     regimes_from : Path or None
         A stored regime sweep (``sweep.json`` with its ``regime_map``) whose map the report
         shows; None: the repository's ``docs/regimes/`` when present.
@@ -138,7 +138,7 @@ class Reproduction:
     frontier : dict
         The matched-safety sweep (:func:`testbed.study.frontier_files.frontier_dict`).
     falsification : list of dict
-        One ``falsify.json`` per searched design (:mod:`testbed.study.reproduce_falsify`).
+        One ``falsify.json`` per searched design (:mod:`testbed.study.reproduce_stages`).
     regime_map : dict
         ``{"source": path, "entries": [...]}``: the regime map of a stored regime sweep
         (``python -m testbed sweep --regimes ...``; ``--regimes-from``), empty if none.

@@ -20,7 +20,7 @@ from testbed.study.paper import (
     PAPER_TABLE_V,
     VALUE_TOLERANCE,
 )
-from testbed.study.reproduce_falsify import campaign_minima
+from testbed.study.reproduce_stages import campaign_minima
 from testbed.study.reproduction import QUICK_DURATION_S, Reproduction
 
 Table = dict[str, Any]

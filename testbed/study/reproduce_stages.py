@@ -1,9 +1,17 @@
-"""The ``falsification`` and ``regimes`` stages of ``reproduce``: worst cases, and the regime map.
+"""The stages of ``reproduce`` beside the comparison: the sweep, the searches, the regime map.
 
-For every design of the study among :data:`FALSIFIED` the stage runs
+``frontier``: the matched-safety sweep the report leads with. Every safety-aware design of the
+study (:data:`testbed.study.frontier.FRONTIER_CONTROLLERS` that can be built, or those among
+``--controllers``) is swept over its knob values of :data:`testbed.study.frontier.PAPER_GRIDS`
+on ``--frontier-runs`` campaign seeds, each point a stored campaign under
+``OUT/frontier/points/`` (a rerun into the same report resumes and reuses them). ``--quick``: in
+memory, at most :data:`~testbed.study.reproduction.QUICK_FRONTIER_RUNS` seeds, one knob value
+per design (the middle of its grid).
+
+``falsification``: for every design of the study among :data:`FALSIFIED` the stage runs
 :func:`testbed.study.falsify.falsify` on ``paper`` (CMA-ES over the uncertainty box,
-``--falsify-budget`` simulations, seeded by ``--seed``, with the Monte Carlo of as many runs
-and the mapped mu worst case), writes each search under ``OUT/falsification/NAME/`` (its
+``--falsify-budget`` simulations, seeded by ``--seed``, with the Monte Carlo of as many runs and
+the mapped mu worst case), writes each search under ``OUT/falsification/NAME/`` (its
 ``worst.toml`` replays with ``run --scenario-file``) and keeps the results for the report's
 table, where each worst min h stands beside the comparison's ``--runs``-run Monte Carlo minimum.
 ``--quick``: :data:`QUICK_BUDGET` simulations each.
@@ -21,7 +29,14 @@ from pathlib import Path
 from testbed.errors import ReproduceError
 from testbed.study.falsify import falsify
 from testbed.study.falsify_files import write_falsify
-from testbed.study.reproduction import Reproduction
+from testbed.study.frontier import FRONTIER_CONTROLLERS, PAPER_GRIDS, available, run_frontier
+from testbed.study.frontier_files import figure, write_frontier
+from testbed.study.reproduction import (
+    FIGURES,
+    FRONTIER,
+    QUICK_FRONTIER_RUNS,
+    Reproduction,
+)
 
 #: The designs the stage searches (those in the study).
 FALSIFIED: tuple[str, ...] = ("mu_cbf", "mu_cbf_aw", "dsa_mu", "dsa_mu_task")
@@ -72,3 +87,23 @@ def regime_map_stage(rep: Reproduction, default: Path) -> None:
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ReproduceError(f"{path}: not a regime sweep with a regime_map ({exc})") from None
     rep.regime_map = {"source": str(path), "entries": entries}
+
+
+def frontier_stage(rep: Reproduction) -> None:
+    """Sweep, write ``OUT/frontier/`` and keep the data and the figure in ``rep``."""
+    cfg = rep.config
+    names = available([n for n in FRONTIER_CONTROLLERS
+                       if not cfg.controllers or n in cfg.controllers])
+    if not names:
+        return
+    if cfg.quick:
+        grids = {n: (g[len(g) // 2],) for n, g in PAPER_GRIDS.items()}
+        frontier = run_frontier(rep.scenario, names, min(cfg.frontier_runs, QUICK_FRONTIER_RUNS),
+                                seed=cfg.seed, grids=grids)
+    else:
+        frontier = run_frontier(rep.scenario, names, cfg.frontier_runs, seed=cfg.seed,
+                                grids=PAPER_GRIDS, out=cfg.out / FRONTIER, workers=cfg.workers,
+                                progress=cfg.progress)
+    rep.frontier, _ = write_frontier(frontier, cfg.out / FRONTIER)
+    rep.figures = {"frontier": figure(rep.frontier, cfg.out / FIGURES / "frontier.png"),
+                   **rep.figures}
