@@ -49,6 +49,15 @@ def campaign_rows(out) -> list[dict]:
             for r in read_results(out).to_pylist()]
 
 
+def mc_row(rmse: float | None, **kw) -> dict:
+    """One completed Monte Carlo row (the keys ``mc_stats`` reads), with ``kw`` replaced."""
+    row = {"rmse_m": rmse, "min_clearance_m": 0.06, "min_h_m": 0.01, "collision": False,
+           "safety_violation": False, "diverged": False, "failure": None, "tv_u": 1.0,
+           "cpu_ms_mean": 0.01}
+    row.update(kw)
+    return row
+
+
 def kkt_residual(u, u_nom, a, b: float, lo, hi) -> float:
     """Independent optimality check of a projection onto {a . u >= b} within [lo, hi]:
     u = clip(u_nom + lam a) with lam >= 0 complementary; returns the stationarity residual.

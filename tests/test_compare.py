@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import shortened
+from conftest import mc_row, shortened
 from testbed import cli
 from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.reference import sample_trajectory
@@ -64,18 +64,10 @@ def test_degradation_definition() -> None:
     assert degradation_pct(None, 0.01) is None and degradation_pct(0.01, 0.0) is None
 
 
-def _row(rmse: float, **kw) -> dict:
-    row = {"rmse_m": rmse, "min_clearance_m": 0.06, "min_h_m": 0.01, "collision": False,
-           "safety_violation": False, "diverged": False, "failure": None, "tv_u": 1.0,
-           "cpu_ms_mean": 0.01}
-    row.update(kw)
-    return row
-
-
 def test_success_rule_counts_each_failure_mode() -> None:
-    rows = [_row(0.010), _row(0.030), _row(0.010, safety_violation=True, min_h_m=-0.01),
-            _row(0.010, collision=True, safety_violation=True, min_clearance_m=-0.01),
-            _row(0.010, diverged=True), {**_row(0.0), "rmse_m": None, "failure": "X: y"}]
+    rows = [mc_row(0.010), mc_row(0.030), mc_row(0.010, safety_violation=True, min_h_m=-0.01),
+            mc_row(0.010, collision=True, safety_violation=True, min_clearance_m=-0.01),
+            mc_row(0.010, diverged=True), {**mc_row(0.0), "rmse_m": None, "failure": "X: y"}]
     stats = mc_stats(rows, threshold=0.020, safe_rmse=0.008, band=0.003)
     assert stats["success_rate"] == pytest.approx(1 / 6)
     assert stats["success_rate_no_collision"] == pytest.approx(2 / 6)  # h < 0 allowed
@@ -84,7 +76,7 @@ def test_success_rule_counts_each_failure_mode() -> None:
     assert stats["safety_violation_rate"] == pytest.approx(2 / 6)
     assert stats["success_sensitivity"]["4"] == pytest.approx(2 / 6)  # 0.035 > 0.030
     assert stats["min_h_min_m"] == -0.01 and stats["min_clearance_min_m"] == -0.01
-    failed = mc_stats([{**_row(0.0), "rmse_m": None, "min_h_m": None, "min_clearance_m": None,
+    failed = mc_stats([{**mc_row(0.0), "rmse_m": None, "min_h_m": None, "min_clearance_m": None,
                         "failure": "X: y"}], 0.02, 0.008, 0.003)
     assert failed["rmse_mean_m"] is None and failed["rmse_std_m"] is None
     assert failed["success_rate"] == 0.0 and failed["failed"] == 1

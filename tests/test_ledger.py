@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from conftest import mc_row
 from testbed.study import fmt
 from testbed.study.ledger import build_ledger, render_markdown
 from testbed.study.mc_stats import mc_stats
@@ -687,23 +688,15 @@ def test_claims_at_matched_safety(changes, claim, verdict, reason, ours) -> None
     assert check(changes, claim, verdict, reason)["ours"] == ours
 
 
-def _mc_row(rmse: float | None, **kw: Any) -> dict[str, Any]:
-    row = {"rmse_m": rmse, "min_clearance_m": 0.06, "min_h_m": 0.01, "collision": False,
-           "safety_violation": False, "diverged": False, "failure": None, "tv_u": 1.0,
-           "cpu_ms_mean": 0.01}
-    row.update(kw)
-    return row
-
-
 def test_failed_runs_stay_in_the_rate_denominators() -> None:
     """4 of 10 runs fail (2 raised, 2 diverged, one of them after an h < 0): rates over 10."""
     raised = {k: None for k in ("rmse_m", "min_clearance_m", "min_h_m", "collision",
                                 "safety_violation", "tv_u", "cpu_ms_mean")}
-    rows = [_mc_row(0.01) for _ in range(5)] + [
-        _mc_row(0.01, safety_violation=True, min_h_m=-0.01),
-        *({**_mc_row(None), **raised, "failure": "X: y"} for _ in range(2)),
-        _mc_row(0.5, diverged=True, failure="diverged", safety_violation=True, min_h_m=-0.2),
-        _mc_row(0.5, diverged=True, failure="diverged")]
+    rows = [mc_row(0.01) for _ in range(5)] + [
+        mc_row(0.01, safety_violation=True, min_h_m=-0.01),
+        *({**mc_row(None), **raised, "failure": "X: y"} for _ in range(2)),
+        mc_row(0.5, diverged=True, failure="diverged", safety_violation=True, min_h_m=-0.2),
+        mc_row(0.5, diverged=True, failure="diverged")]
     st = mc_stats(rows, threshold=0.02, safe_rmse=0.008, band=0.003)
     assert (st["runs"], st["completed"], st["failed"], st["diverged"]) == (10, 6, 4, 2)
     assert st["safety_violations"] == 1 and st["safety_violation_rate"] == pytest.approx(0.1)
