@@ -9,7 +9,8 @@ LTI with a safety      ``h_act``: the activation level of the safety signal
 signal (``dsa_mu``)    s = max(0, h_act - h) J^+ n (sidecar ``input_params``)
 CBF filter             ``d_m``: the filter keeps h >= d_m (``distance_margin``)
 (``mu_cbf``, ...)
-MPC                    ``d_m``: the obstacle rows keep h >= d_m (``distance_margin``)
+MPC (``mpc``,          ``d_m``: the obstacle rows keep h >= d_m (``distance_margin``)
+``mpc_torque``)        (``mpc_torque``: a subclass of MPC, the same knob)
 ``pd_repulsive``       ``h_act``: the activation level of the repulsive term
 ``mu_proj``            ``m``: the margin of the projected reference, h_believed >= m
 =====================  ============================================================

@@ -22,7 +22,14 @@ from controllers.lti_spec import load_lti
 from controllers.mpc import MPC
 from controllers.mpc_store import PREDICTION_MODEL_FILE, load_prediction_model
 from controllers.mpc_task import DEFAULT_TASK_SCALE, DEFAULT_TASK_WEIGHT
-from controllers.regime_store import LEGACY_REGIME, STORED_BUILTINS, regime_controller, tag
+from controllers.mpc_torque import TorqueMPC
+from controllers.regime_store import (
+    LEGACY_REGIME,
+    STORED_BUILTINS,
+    regime_controller,
+    regime_dir,
+    tag,
+)
 from controllers.torque_outer import lti_controller
 from testbed.errors import ControllerError
 
@@ -80,6 +87,24 @@ def make_mpc_task() -> MPC:
                q_weight=DEFAULT_TASK_WEIGHT, task_scale=DEFAULT_TASK_SCALE, name="mpc_task")
 
 
+#: The regime ``mpc_torque`` is designed for, and its model file there (written by
+#: ``testbed.design.torque_synthesis``; the name is ``ACCELERATION_MODEL_FILE`` there).
+TORQUE_MPC_REGIME, ACCELERATION_MODEL = "paper_torque", "acceleration.model.npz"
+
+
+def make_mpc_torque() -> Controller:
+    """``mpc_torque``: MPC on the acceleration model a -> q of ``paper_torque``, torque out.
+
+    tau = M0(q) a + c0(q, qdot) (``controllers/mpc_torque.py``); tagged with its regime, so it
+    is refused in another one.
+    """
+    path = regime_dir(SYNTHESIZED_DIR, TORQUE_MPC_REGIME) / ACCELERATION_MODEL
+    if not path.is_file():
+        raise ControllerError(f"mpc_torque: acceleration model {str(path)!r} does not exist; "
+                              f"run `python -m testbed synthesize --regime {TORQUE_MPC_REGIME}`")
+    return tag(TorqueMPC(load_prediction_model(path)), TORQUE_MPC_REGIME)
+
+
 BUILTIN: dict[str, Callable[[], Controller]] = {
     "pd": VelocityPD,
     "pd_repulsive": StaticRepulsive,
@@ -87,6 +112,7 @@ BUILTIN: dict[str, Callable[[], Controller]] = {
     "ctc_hocbf": HOCBFComputedTorque,
     "mpc": make_mpc,
     "mpc_task": make_mpc_task,
+    "mpc_torque": make_mpc_torque,
     "pd_cbf": make_pd_cbf,
     "mu_cbf": make_mu_cbf,
     "mu_cbf_aw": make_mu_cbf_aw,
