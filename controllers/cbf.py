@@ -30,11 +30,12 @@ from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from qpsolvers import Problem, solve_problem
 
+from controllers.antiwindup import AntiWindup, ModelRecovery, check_scheme
 from controllers.base import Controller, ControllerContext, Observation
 from controllers.batched import BatchPolicy, LoopedPolicy, batched_policy, copies
 from controllers.cbf_batched import BatchedCBF, command_box
+from controllers.cbf_qp import solve_filter_qp
 from testbed.arm.kinematics import Barrier
 from testbed.arm.types import Array
 from testbed.errors import ControllerError, FilterSolveError
@@ -45,8 +46,6 @@ DEFAULT_GAMMA_CBF = 20.0
 DEFAULT_DISTANCE_MARGIN = 0.01
 #: Largest accepted |u_qp - u_exact|_inf before a disagreement is counted [rad/s].
 DEFAULT_TOLERANCE = 1e-6
-#: ProxQP absolute accuracy used by the filter.
-QP_EPS_ABS = 1e-9
 
 
 class Projection(NamedTuple):
@@ -129,34 +128,6 @@ class FilterStats:
         return out
 
 
-def solve_filter_qp(
-    u_nom: Array, a: Array, b: float, lo: Array, hi: Array, warm: Array | None = None
-) -> tuple[Array, int]:
-    """The filter QP through qpsolvers/ProxQP; returns (u [rad/s], iterations).
-
-    Raises
-    ------
-    FilterSolveError
-        If ProxQP reports no solution (status and problem data in the message).
-
-    """
-    problem = Problem(np.eye(3), -u_nom, -a.reshape(1, 3), np.array([-b]), lb=lo, ub=hi)
-    solution = solve_problem(
-        problem, solver="proxqp", initvals=warm, backend="dense", eps_abs=QP_EPS_ABS,
-        eps_rel=0.0, check_duality_gap=True, eps_duality_gap_abs=QP_EPS_ABS,
-        eps_duality_gap_rel=0.0,
-    )
-    info = solution.extras.get("info")
-    iterations = int(info.iter) if info is not None else 0
-    if not solution.found or solution.x is None:
-        status = info.status if info is not None else "unknown"
-        raise FilterSolveError(
-            f"ProxQP did not solve the CBF filter QP (status {status}): u_nom={u_nom}, "
-            f"a={a}, b={b}, lo={lo}, hi={hi}"
-        )
-    return np.asarray(solution.x, dtype=float), iterations
-
-
 class CBFFilter(Controller):
     """A velocity-level controller followed by the CBF-QP safety filter.
 
@@ -174,8 +145,9 @@ class CBFFilter(Controller):
         Intersect the box with qdot +- tau_max / kv, the servo's unsaturated range.
     tol : float
         Disagreement tolerance between QP and exact projection [rad/s].
-    anti_windup : bool
-        Hand each filtered command back to ``nominal.back_calculate(u)`` (``mu_cbf_aw``).
+    anti_windup : {"none", "back_calculation", "model_recovery"}
+        What the nominal is told about the filtered command (:mod:`controllers.antiwindup`;
+        ``mu_cbf_aw``: model recovery).
     name : str, optional
         Controller name (default ``NOMINAL_cbf``).
 
@@ -192,7 +164,7 @@ class CBFFilter(Controller):
         always_solve: bool = False,
         torque_aware: bool = False,
         tol: float = DEFAULT_TOLERANCE,
-        anti_windup: bool = False,
+        anti_windup: AntiWindup = "none",
         name: str | None = None,
     ) -> None:
         if nominal.command_level != "velocity":
@@ -203,14 +175,14 @@ class CBFFilter(Controller):
         for value, label in ((gamma, "gamma"), (tol, "tol")):
             if not (np.isfinite(value) and value > 0):
                 raise ControllerError(f"{label} must be positive and finite, got {value!r}")
-        if anti_windup and not callable(getattr(nominal, "back_calculate", None)):
-            raise ControllerError(f"anti_windup: {nominal.name!r} has no back_calculate(u)")
+        gain = check_scheme(anti_windup, nominal)
         if not (np.isfinite(distance_margin) and distance_margin >= 0):
             raise ControllerError(f"distance_margin must be >= 0 [m], got {distance_margin!r}")
         self.nominal = nominal
         self.gamma, self.distance_margin, self.tol = float(gamma), float(distance_margin), tol
         self.always_solve, self.torque_aware = always_solve, torque_aware
         self.anti_windup = anti_windup
+        self._recovery = None if gain is None else ModelRecovery(gain)
         self.name = name or f"{nominal.name}_cbf"
         self.stats = FilterStats()
         self._barrier: Barrier | None = None
@@ -226,6 +198,8 @@ class CBFFilter(Controller):
         self._dev = np.asarray(context.torque_limits, dtype=float) / context.nominal.servo_gain
         self.stats = FilterStats()
         self._warm = None
+        if self._recovery is not None:
+            self._recovery.reset(context.dt)
 
     def box(self, qdot: Array) -> tuple[Array, Array]:
         """Bounds (lo, hi) on u [rad/s] at measured velocity ``qdot``."""
@@ -276,10 +250,16 @@ class CBFFilter(Controller):
         self.stats.correction_max = max(self.stats.correction_max, corr)
 
     def step(self, obs: Observation) -> Array:
-        """Filtered velocity command [rad/s] (handed back to the nominal with anti-windup)."""
-        u = self.filter(np.array(self.nominal.step(obs), dtype=float), obs.q, obs.qdot)
-        if self.anti_windup:
-            self.nominal.back_calculate(u)  # type: ignore[attr-defined]
+        """Filtered velocity command [rad/s] (told to the nominal with anti-windup)."""
+        rec = self._recovery
+        if rec is None:
+            u = self.filter(np.array(self.nominal.step(obs), dtype=float), obs.q, obs.qdot)
+            if self.anti_windup == "back_calculation":
+                self.nominal.back_calculate(u)  # type: ignore[attr-defined]
+            return u
+        u_c = np.array(self.nominal.step(rec.observed(obs)), dtype=float)
+        u = self.filter(rec.command(u_c), obs.q, obs.qdot)
+        rec.advance(u, u_c)
         return u
 
     def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
@@ -289,8 +269,10 @@ class CBFFilter(Controller):
         filter); ``always_solve``, or anti-windup without a batched ``back_calculate``, loops.
         """
         nominal = None if self.always_solve else batched_policy(self.nominal, n, nthread=nthread)
-        if nominal is None or (self.anti_windup and not hasattr(nominal, "back_calculate")):
+        if nominal is None or (self.anti_windup == "back_calculation"
+                               and not hasattr(nominal, "back_calculate")):
             return LoopedPolicy([copies(self)() for _ in range(n)])
         return BatchedCBF(nominal, n, gamma=self.gamma, distance_margin=self.distance_margin,
                           torque_aware=self.torque_aware, anti_windup=self.anti_windup,
+                          recovery_gain=None if self._recovery is None else self._recovery.gain,
                           name=self.name)

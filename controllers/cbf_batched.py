@@ -20,6 +20,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from controllers.antiwindup import AntiWindup, ModelRecovery
 from controllers.base import ControllerContext
 from controllers.batched import BatchPolicy
 from testbed.arm.kinematics import Barrier
@@ -150,9 +151,12 @@ class BatchedCBF(BatchPolicy):
         d_m [m].
     torque_aware : bool
         Intersect the box with qdot +- tau_max / kv, per run.
-    anti_windup : bool
-        Hand the filtered commands back to ``nominal.back_calculate(u)`` (N, 3) after each
-        step (``BatchedLTI``; :meth:`controllers.lti.LTIController.back_calculate`).
+    anti_windup : {"none", "back_calculation", "model_recovery"}
+        As :class:`controllers.cbf.CBFFilter`'s: back-calculation hands the filtered commands
+        to ``nominal.back_calculate(u)`` (N, 3) (``BatchedLTI``); model recovery keeps the
+        runs' deviations xi (N, 3) (:mod:`controllers.antiwindup`).
+    recovery_gain : array (3, 3), optional
+        K of model recovery (required with it).
     name : str
         Controller name.
 
@@ -161,11 +165,17 @@ class BatchedCBF(BatchPolicy):
     command_level = "velocity"
 
     def __init__(self, nominal: BatchPolicy, n: int, *, gamma: float, distance_margin: float,
-                 torque_aware: bool, name: str, anti_windup: bool = False) -> None:
-        if anti_windup and not callable(getattr(nominal, "back_calculate", None)):
+                 torque_aware: bool, name: str, anti_windup: AntiWindup = "none",
+                 recovery_gain: Array | None = None) -> None:
+        if anti_windup == "back_calculation" and not callable(
+                getattr(nominal, "back_calculate", None)):
             raise ControllerError(f"anti_windup: {nominal.name!r} has no back_calculate(u)")
+        if (anti_windup == "model_recovery") != (recovery_gain is not None):
+            raise ControllerError("BatchedCBF: a recovery_gain goes with anti_windup="
+                                  f"'model_recovery' and only with it (got {anti_windup!r})")
         self.nominal, self.name, self._n = nominal, name, n
         self.anti_windup = anti_windup
+        self._recovery = None if recovery_gain is None else ModelRecovery(recovery_gain)
         self.gamma, self.distance_margin, self.torque_aware = gamma, distance_margin, torque_aware
         self._reset_stats()
 
@@ -192,6 +202,8 @@ class BatchedCBF(BatchPolicy):
         self._dev = np.array([np.asarray(ctx.torque_limits, dtype=float)
                               / ctx.nominal.servo_gain for ctx in contexts])
         self._reset_stats()
+        if self._recovery is not None:
+            self._recovery.reset(contexts[0].dt, len(contexts))
 
     def box(self, qdot: Array) -> tuple[Array, Array]:
         """Bounds (lo, hi) (N, 3) on u [rad/s] at measured velocities ``qdot`` (N, 3)."""
@@ -215,10 +227,16 @@ class BatchedCBF(BatchPolicy):
 
     def step(self, k: int, meas: Array) -> Array:
         """Filtered velocity commands (N, 3) [rad/s] for measured states ``meas`` (N, 6)."""
-        u_nom = np.array(self.nominal.step(k, meas), dtype=float)
-        u = self.filter(u_nom, meas[:, :3], meas[:, 3:])
-        if self.anti_windup:
-            self.nominal.back_calculate(u)  # type: ignore[attr-defined]
+        rec = self._recovery
+        if rec is None:
+            u = self.filter(np.array(self.nominal.step(k, meas), dtype=float), meas[:, :3],
+                            meas[:, 3:])
+            if self.anti_windup == "back_calculation":
+                self.nominal.back_calculate(u)  # type: ignore[attr-defined]
+            return u
+        u_c = np.array(self.nominal.step(k, rec.observed_states(meas)), dtype=float)
+        u = self.filter(rec.command(u_c), meas[:, :3], meas[:, 3:])
+        rec.advance(u, u_c)
         return u
 
     def run_stats(self, i: int) -> dict[str, float | int]:

@@ -187,13 +187,8 @@ class LTIController(Controller):
         """
         if self._aw_gain is not None:
             return self._aw_gain
-        spec = self.spec
-        if ERROR_CHANNEL not in spec.inputs:
-            raise ControllerError(f"{self.name}: back-calculation needs a {ERROR_CHANNEL!r} "
-                                  f"input, the inputs are {spec.inputs}")
-        lo = sum(MEASUREMENTS[g].size for g in spec.inputs[: spec.inputs.index(ERROR_CHANNEL)])
-        cols = slice(lo, lo + MEASUREMENTS[ERROR_CHANNEL].size)
-        d_e, b_e = spec.D[:, cols], spec.B[:, cols]
+        cols = self._error_columns("back-calculation")
+        d_e, b_e = self.spec.D[:, cols], self.spec.B[:, cols]
         if not np.linalg.cond(d_e) < _MAX_FEEDTHROUGH_COND:
             raise ControllerError(f"{self.name}: the feedthrough of {ERROR_CHANNEL!r} is "
                                   "singular; back-calculation needs D_e^-1")
@@ -201,6 +196,31 @@ class LTIController(Controller):
         gain.setflags(write=False)
         self._aw_gain = gain
         return gain
+
+    def _error_columns(self, purpose: str) -> slice:
+        """The columns of B and D that the ``tracking_error`` input enters."""
+        spec = self.spec
+        if ERROR_CHANNEL not in spec.inputs:
+            raise ControllerError(f"{self.name}: {purpose} needs a {ERROR_CHANNEL!r} input, the "
+                                  f"inputs are {spec.inputs}")
+        lo = sum(MEASUREMENTS[g].size for g in spec.inputs[: spec.inputs.index(ERROR_CHANNEL)])
+        return slice(lo, lo + MEASUREMENTS[ERROR_CHANNEL].size)
+
+    @property
+    def error_feedthrough(self) -> Array:
+        """D_e (3, 3) [rad/s per rad]: the command's direct answer to the tracking error.
+
+        The gain of model recovery anti-windup (:mod:`controllers.antiwindup`).
+
+        Raises
+        ------
+        ControllerError
+            If the spec has no ``tracking_error`` input.
+
+        """
+        d_e: Array = np.array(self.spec.D[:, self._error_columns("model recovery")], dtype=float)
+        d_e.setflags(write=False)
+        return d_e
 
     def back_calculate(self, u_applied: Array) -> None:
         """Anti-windup: make the state consistent with the command actually applied.

@@ -21,6 +21,7 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
+from controllers.antiwindup import AntiWindup
 from controllers.base import Controller
 from controllers.cbf import CBFFilter
 from controllers.lti import LTIController
@@ -35,7 +36,7 @@ LEGACY_REGIME = "paper"
 #: The attribute a built controller's regime is kept in.
 REGIME_ATTR = "design_regime"
 #: Built-in names that read the default regime's stored results (MPC model, the mu design).
-STORED_BUILTINS = frozenset({"mpc", "mpc_task", "mu_cbf", "mu_cbf_aw", "mu_proj"})
+STORED_BUILTINS = frozenset({"mpc", "mpc_task", "mu_cbf", "mu_cbf_aw", "mu_cbf_bc", "mu_proj"})
 
 
 def tag(controller: Controller, regime: str) -> Controller:
@@ -74,7 +75,7 @@ def _mpc(path: Path) -> MPC:
     return MPC(load_prediction_model(path))
 
 
-def _mu_cbf(path: Path, anti_windup: bool, name: str) -> CBFFilter:
+def _mu_cbf(path: Path, anti_windup: AntiWindup, name: str) -> CBFFilter:
     return CBFFilter(LTIController(load_lti(path)), anti_windup=anti_windup, name=name)
 
 
@@ -94,7 +95,8 @@ def _makers(directory: Path) -> dict[str, Callable[[], Controller]]:
     if (directory / PREDICTION_MODEL_FILE).is_file():
         makers["mpc"] = functools.partial(_mpc, directory / PREDICTION_MODEL_FILE)
     if "mu" in makers and _velocity_level(directory / "mu.json"):
-        for name, aw in (("mu_cbf", False), ("mu_cbf_aw", True)):
+        for name, aw in (("mu_cbf", "none"), ("mu_cbf_aw", "model_recovery"),
+                         ("mu_cbf_bc", "back_calculation")):
             makers[name] = functools.partial(_mu_cbf, directory / "mu.npz", aw, name)
     return makers
 

@@ -57,12 +57,21 @@ def make_mu_cbf() -> CBFFilter:
 
 
 def make_mu_cbf_aw() -> CBFFilter:
-    """``mu_cbf_aw``: ``mu_cbf`` with anti-windup (the filtered command fed back to mu's state).
+    """``mu_cbf_aw``: ``mu_cbf`` with model recovery anti-windup (the strongest cascade).
 
-    See :meth:`controllers.lti.LTIController.back_calculate`; ``mu_cbf`` stays the paper's
-    cascade (no feedback of the filtered command), now the ablation.
+    The nominal sees the unconstrained plant, q - xi, and the filter steers the arm back onto
+    it (:mod:`controllers.antiwindup`); ``mu_cbf`` stays the paper's cascade (the ablation).
     """
-    return CBFFilter(synthesized("mu"), anti_windup=True, name="mu_cbf_aw")
+    return CBFFilter(synthesized("mu"), anti_windup="model_recovery", name="mu_cbf_aw")
+
+
+def make_mu_cbf_bc() -> CBFFilter:
+    """``mu_cbf_bc``: ``mu_cbf`` with back-calculation anti-windup (an ablation of ``mu_cbf_aw``).
+
+    :meth:`controllers.lti.LTIController.back_calculate`: mu's state is conditioned on the
+    filtered command (``mu_cbf_aw`` of this testbed's previous version).
+    """
+    return CBFFilter(synthesized("mu"), anti_windup="back_calculation", name="mu_cbf_bc")
 
 
 def make_mu_proj() -> ReferenceGovernor:
@@ -116,6 +125,7 @@ BUILTIN: dict[str, Callable[[], Controller]] = {
     "pd_cbf": make_pd_cbf,
     "mu_cbf": make_mu_cbf,
     "mu_cbf_aw": make_mu_cbf_aw,
+    "mu_cbf_bc": make_mu_cbf_bc,
     "mu_proj": make_mu_proj,
 }
 

@@ -161,11 +161,11 @@ def _with_knob(controller: Any, margin: float | None) -> Any:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from controllers.registry import controller_names, make_controller
+    from controllers.registry import make_controller
     from testbed.runner import simulate
     scenario = _resolve(args)
-    names = controller_names() if args.controller == "all" else args.controller.split(",")
-    names = regimes_cli.gate(scenario, names, args.force)
+    names = regimes_cli.gate(scenario, "all" if args.controller == "all"
+                             else args.controller.split(","), args.force)
     controllers = [_with_knob(make_controller(n.strip()), args.margin)
                    for n in names]  # fail before running anything
     if args.video is not None and len(controllers) != 1:

@@ -1,8 +1,9 @@
-"""Anti-windup of the cascade (``mu_cbf_aw``): back-calculation of the filtered command.
+"""Anti-windup of the cascade: model recovery (``mu_cbf_aw``) and back-calculation (``mu_cbf_bc``).
 
-``LTIController.back_calculate(u)`` corrects the next state by B_e D_e^-1 (u - u_nom) (the
-derivation is in its docstring); ``CBFFilter(anti_windup=True)`` and ``BatchedCBF`` call it
-with the filtered command. ``mu_cbf`` (no feedback of the filtered command) is the ablation.
+Model recovery (:mod:`controllers.antiwindup`): the nominal is fed q - xi, xi+ = xi + dt (u - u_c),
+and the filter is handed u_c - D_e xi. Back-calculation: ``LTIController.back_calculate(u)``
+corrects the next state by B_e D_e^-1 (u - u_nom) (the derivation is in its docstring).
+``CBFFilter(anti_windup=...)`` and ``BatchedCBF`` run both; ``mu_cbf`` (neither) is the paper's.
 """
 
 from __future__ import annotations
@@ -54,34 +55,69 @@ def _run_recording(name: str, scenario=NOMINAL_SHORT):
     return simulate(scenario, ctrl, 0), np.array(active), ctrl
 
 
-def test_registry_builds_the_cascade_with_anti_windup_and_keeps_mu_cbf() -> None:
-    aw, plain = make_controller("mu_cbf_aw"), make_controller("mu_cbf")
-    assert isinstance(aw, CBFFilter) and aw.anti_windup and aw.name == "mu_cbf_aw"
-    assert isinstance(plain, CBFFilter) and not plain.anti_windup
+def test_registry_builds_the_cascades_with_their_anti_windup_and_keeps_mu_cbf() -> None:
+    for name, scheme in (("mu_cbf_aw", "model_recovery"), ("mu_cbf_bc", "back_calculation"),
+                         ("mu_cbf", "none")):
+        ctrl = make_controller(name)
+        assert isinstance(ctrl, CBFFilter) and ctrl.anti_windup == scheme and ctrl.name == name
     with pytest.raises(ControllerError, match="back_calculate"):
-        CBFFilter(VelocityPD(), anti_windup=True)
+        CBFFilter(VelocityPD(), anti_windup="back_calculation")
+    with pytest.raises(ControllerError, match="error_feedthrough"):
+        CBFFilter(VelocityPD(), anti_windup="model_recovery")
+    with pytest.raises(ControllerError, match="anti_windup must be one of"):
+        CBFFilter(synthesized("mu"), anti_windup=True)  # type: ignore[arg-type]
 
 
-def test_tracking_error_recovers_after_the_obstacle_only_with_anti_windup() -> None:
-    """After the filter's last active step, aw's error is back near 1 mm; mu_cbf's is not.
+def test_tracking_error_recovers_within_half_a_second_only_with_model_recovery() -> None:
+    """After the filter's last active step: aw under 1 mm within 0.5 s; bc and mu_cbf are not.
 
-    Measured (seed 0): the filter stops acting at t = 2.499 s (aw) / 2.518 s (mu_cbf); aw's
-    error is then 7.6 mm, 1.09 mm at +0.08 s, 2.1 mm at +0.2 s (mu's slow closed-loop modes,
-    ~2 1/s), 1.21 mm at +0.5 s, under 1 mm from +0.58 s on (0.76 mm at +0.7 s). mu_cbf's is
-    29 mm at release, 53 mm at +0.1 s, 25 mm at +0.5 s and 14 mm at +0.75 s.
+    Measured (`nominal`, seed 0, errors after the first step the filter no longer acts):
+    mu_cbf_aw 3.56 mm at release, 0.31 mm at +0.08 s, 0.020 mm at +0.2 s, 0.004 mm at +0.5 s
+    (xi decays as exp(-D_e t), D_e's eigenvalues 27-98 1/s). mu_cbf_bc (back-calculation)
+    7.6 mm, 1.09 mm at +0.08 s, 2.1 mm at +0.2 s (mu's slow zeros), 1.21 mm at +0.5 s, under
+    1 mm from +0.58 s. mu_cbf 29 mm, 52 mm at +0.08 s, 25 mm at +0.5 s, 14.7 mm at +0.75 s.
     """
     errors = {}
-    for name in ("mu_cbf_aw", "mu_cbf"):
+    for name in ("mu_cbf_aw", "mu_cbf_bc", "mu_cbf"):
         run, active, _ = _run_recording(name)
         on = np.flatnonzero(active)
         assert 1300 < on[0] < 1600 and 2300 < on[-1] < 2700, (name, on[0], on[-1])
         err = np.linalg.norm(run.log.p_e - run.log.p_ref, axis=1)
         errors[name] = err[on[-1] + 1 :]  # from the first step the filter no longer acts
-    aw, plain = errors["mu_cbf_aw"], errors["mu_cbf"]
-    assert aw[:501].min() < 1.5e-3 and aw[500] < 1.5e-3  # 0.5 s after release
-    assert aw[750:].max() < 1e-3  # and under 1 mm for good from 0.75 s on
+    aw, bc, plain = errors["mu_cbf_aw"], errors["mu_cbf_bc"], errors["mu_cbf"]
+    assert aw[0] > 2e-3  # the hold did leave an error to recover from
+    assert aw[500:].max() < 1e-3  # under 1 mm from 0.5 s after release on, for good
+    assert bc[500] > 1e-3 and bc[750:].max() < 1e-3  # back-calculation: later (mu's zeros)
     assert plain[:501].min() > 10e-3 and plain[750] > 10e-3  # the cascade is still wound up
-    assert aw[750:].max() < 0.1 * plain[750:].max()
+    assert aw[750:].max() < 0.01 * plain[750:].max()
+
+
+class _Servo:
+    """The one nominal-model quantity the filter reads: the servo gains kv [N m s/rad]."""
+
+    servo_gain = np.array([1000.0, 500.0, 150.0])
+
+
+def test_model_recovery_is_the_unconstrained_loop_plus_a_deviation_model() -> None:
+    """Step by step: the nominal sees q - xi, the filter gets u_c - D_e xi, xi += dt (u - u_c)."""
+    ctrl, plain = make_controller("mu_cbf_aw"), make_controller("mu_cbf")
+    assert isinstance(ctrl, CBFFilter) and isinstance(plain, CBFFilter)
+    shadow = synthesized("mu")
+    gain = shadow.error_feedthrough
+    assert np.linalg.eigvals(gain).real.min() > 20.0  # the recovery is fast: xi' = -D_e xi
+    ctx = dataclasses.replace(_context(80), nominal=_Servo())  # type: ignore[arg-type]
+    for c in (ctrl, plain, shadow):
+        c.reset(ctx)
+    xi, deviated = np.zeros(3), 0
+    for obs in _observations(ctx, seed=4):
+        u = ctrl.step(obs)
+        u_c = np.array(shadow.step(obs._replace(q=obs.q - xi, state=np.r_[obs.q - xi, obs.qdot])),
+                       dtype=float)
+        expected = plain.filter(u_c - gain @ xi, obs.q, obs.qdot)
+        np.testing.assert_allclose(u, expected, rtol=0, atol=DEFAULT_TOLERANCE)
+        deviated += bool(np.linalg.norm(u - u_c) > 1e-6)
+        xi = xi + ctx.dt * (u - u_c)
+    assert deviated > 5 and np.abs(xi).max() > 1e-4  # the filter acted, xi was exercised
 
 
 def test_correction_is_zero_when_the_filter_never_acts() -> None:
@@ -175,16 +211,17 @@ def test_batched_back_calculation_equals_the_single_one_run_by_run() -> None:
     assert np.abs(u_a - u_nom).max() > 0.01  # the corrections were not trivial
 
 
-def test_mu_cbf_aw_batched_equals_single_runs_on_paper() -> None:
+@pytest.mark.parametrize("controller", ["mu_cbf_aw", "mu_cbf_bc"])
+def test_anti_windup_batched_equals_single_runs_on_paper(controller: str) -> None:
     """run_batch in lockstep equals simulate run by run (tolerances of test_cbf_batched)."""
     seeds = (0, 1, 2)
-    template = make_controller("mu_cbf_aw")
+    template = make_controller(controller)
     assert isinstance(template, CBFFilter)
     policy = template.batched(len(seeds))
-    assert isinstance(policy, BatchedCBF) and policy.anti_windup
-    batched = run_batch(PAPER_SHORT, make_controller("mu_cbf_aw"), seeds, nthread=1)
+    assert isinstance(policy, BatchedCBF) and policy.anti_windup == template.anti_windup
+    batched = run_batch(PAPER_SHORT, make_controller(controller), seeds, nthread=1)
     for b, seed in zip(batched, seeds, strict=True):
-        filt = make_controller("mu_cbf_aw")
+        filt = make_controller(controller)
         assert isinstance(filt, CBFFilter)
         s = simulate(PAPER_SHORT, filt, seed)
         assert b.seed == seed and b.failure == s.failure and not s.diverged

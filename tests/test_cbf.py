@@ -8,11 +8,8 @@ import pytest
 from conftest import kkt_residual, paper_corner
 from controllers.base import ControllerContext, Observation
 from controllers.baselines import ComputedTorque, VelocityPD
-from controllers.cbf import (
-    CBFFilter,
-    project_halfspace_box,
-    solve_filter_qp,
-)
+from controllers.cbf import CBFFilter, project_halfspace_box
+from controllers.cbf_qp import solve_filter_qp
 from controllers.registry import SYNTHESIZED_DIR, make_mu_cbf, make_pd_cbf
 from testbed.arm.kinematics import Barrier, forward_kinematics
 from testbed.arm.model import NominalArm

@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping
 
 from controllers.base import Controller
 from controllers.regime_store import design_regime, has_regime_controller
-from controllers.registry import SYNTHESIZED_DIR, make_controller
+from controllers.registry import SYNTHESIZED_DIR, controller_names, make_controller
 from testbed.errors import ControllerError
 from testbed.scenarios import Scenario
 from testbed.scenarios.regime import regime_name
@@ -87,3 +87,27 @@ def regime_gate(scenario: Scenario, names: Iterable[str], *,
     resolved = resolve_names([n.strip() for n in names if n.strip()], scenario)
     built = {n: make_controller(n) for n in resolved}
     return resolved, check_regimes(scenario, built, force=force)
+
+
+def runnable_names(scenario: Scenario) -> tuple[list[str], list[str]]:
+    """``all``: every registered controller that runs in ``scenario``, resolved; and the skipped.
+
+    A controller is skipped (with its reason, one line each) if it cannot be built (a stored
+    design or model not synthesized), commands the velocity servos at the torque level, or was
+    designed for another regime (``mpc_torque`` in ``paper``).
+    """
+    keep, skipped = [], []
+    for name in resolve_names(controller_names(), scenario):
+        try:
+            controller = make_controller(name)
+        except ControllerError as exc:
+            skipped.append(f"{name}: {str(exc).splitlines()[0]}")
+            continue
+        if scenario.actuation.level == "torque" and controller.command_level != "torque":
+            skipped.append(f"{name}: commands {controller.command_level!r}, the scenario is at "
+                           "the torque level")
+        elif (why := regime_mismatch(scenario, name, controller)) is not None:
+            skipped.append(f"{name}: {why.split(';')[0]}")
+        else:
+            keep.append(name)
+    return keep, skipped

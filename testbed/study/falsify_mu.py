@@ -36,8 +36,8 @@ from testbed.study.falsify_space import SearchSpace
 
 #: Controller -> the stored design whose certificate covers it (the cascades' linear part).
 CERTIFIED_DESIGN: dict[str, str] = {
-    "mu": "mu", "mu_cbf": "mu", "mu_cbf_aw": "mu", "mu_proj": "mu", "dsa_mu": "dsa_mu",
-    "dsa_mu_task": "dsa_mu_task", "dsa_mu_literal": "dsa_mu_literal"}
+    "mu": "mu", "mu_cbf": "mu", "mu_cbf_aw": "mu", "mu_cbf_bc": "mu", "mu_proj": "mu",
+    "dsa_mu": "dsa_mu", "dsa_mu_task": "dsa_mu_task", "dsa_mu_literal": "dsa_mu_literal"}
 _SCALES = [f"{f}[{i}]" for f in ("mass_scale", "inertia_scale") for i in range(3)]
 
 

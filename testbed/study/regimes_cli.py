@@ -26,13 +26,18 @@ def force_option(parser: argparse.ArgumentParser) -> None:
                         "(docs/regimes.md)")
 
 
-def gate(scenario: Any, names: Sequence[str], force: bool) -> list[str]:
+def gate(scenario: Any, names: Sequence[str] | str, force: bool) -> list[str]:
     """The names resolved to the scenario's regime; another regime's design refused unless force.
 
-    The mismatches ``force`` lets through are printed on stderr.
+    ``"all"``: every controller that runs in the scenario (the others named on stderr). The
+    mismatches ``force`` lets through are printed on stderr.
     """
-    from testbed.runner.regime import regime_gate
+    from testbed.runner.regime import regime_gate, runnable_names
 
+    if names == "all":
+        names, skipped = runnable_names(scenario)
+        for line in skipped:
+            print(f"all: skipped {line}", file=sys.stderr)
     resolved, notes = regime_gate(scenario, names, force=force)
     for note in notes:
         print(note, file=sys.stderr)
@@ -41,12 +46,10 @@ def gate(scenario: Any, names: Sequence[str], force: bool) -> list[str]:
 
 def montecarlo_gate(args: argparse.Namespace, resolve: Resolve) -> None:
     """``montecarlo`` with a scenario and named controllers: :func:`gate` them first."""
-    from controllers.registry import controller_names
-
     if args.command != "montecarlo" or not (args.scenario or args.scenario_file) or (
             not args.controllers):
         return
-    names = controller_names() if args.controllers == "all" else args.controllers.split(",")
+    names = "all" if args.controllers == "all" else args.controllers.split(",")
     args.controllers = ",".join(gate(resolve(args), names, args.force))
 
 

@@ -161,7 +161,8 @@ def _scenarios(rep: Reproduction) -> Table:
 #: What each row of the matched-safety table is (the strongest version, or an ablation).
 ROLES = {"mu_cbf": "the paper's cascade (ablation)", "dsa_mu": "the paper's DSA-mu, our reading "
          "(ablation)", "mpc": "the paper's MPC baseline", "mu_cbf_aw": "strongest cascade: "
-         "anti-windup", "dsa_mu_task": "strongest DSA-mu: task-space W_p, certified",
+         "model recovery anti-windup", "mu_cbf_bc": "cascade, back-calculation anti-windup "
+         "(ablation)", "dsa_mu_task": "strongest DSA-mu: task-space W_p, certified",
          "mpc_task": "strongest MPC: task-space cost", "mu_proj": "reference governor + CBF "
          "backstop", "pd_repulsive": "static repulsive law (control experiment)"}
 
