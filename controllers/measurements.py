@@ -138,6 +138,7 @@ MEASUREMENTS: dict[str, Measurement] = {
     "tracking_error": Measurement(3, "rad", np.hstack([-_I3, _Z3]), lambda tr: tr.q),
     "reference_velocity": Measurement(3, "rad/s", np.hstack([_Z3, _Z3]), lambda tr: tr.qdot),
     "joint_velocity": Measurement(3, "rad/s", np.hstack([_Z3, _I3]), None),
+    "velocity_error": Measurement(3, "rad/s", np.hstack([_Z3, -_I3]), lambda tr: tr.qdot),
     "barrier_h": Measurement(1, "m", write=_barrier_h),
     "safety_signal": Measurement(3, "rad", write=_safety_signal, params=("activation_m",)),
 }

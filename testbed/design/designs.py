@@ -165,7 +165,7 @@ def synthesize(name: str, ctx: DesignContext, cfg: DesignConfig | None = None,
         h_act = info["activation_m"] if name == "dsa_mu_task" else cfg.activation_m
         params = {"safety_signal": {"activation_m": h_act}}
     info.update(
-        weights=_jsonable(weights),
+        weights=jsonable(weights),
         cover={"num": ctx.cover_weight.num[0][0].tolist(),
                "den": ctx.cover_weight.den[0][0].tolist(), "order": ctx.cover.order,
                "side": ctx.cover.side},
@@ -179,7 +179,7 @@ def synthesize(name: str, ctx: DesignContext, cfg: DesignConfig | None = None,
     spec = LTISpec(
         A=kd.A, B=kd.B, C=kd.C, D=kd.D, dt=CONTROL_PERIOD_S, name=name,
         command_level="velocity", inputs=inputs, feedforward="reference_velocity",
-        input_params=params, metadata={"plant_hash": ctx.plant_hash, "synthesis": _jsonable(info),
+        input_params=params, metadata={"plant_hash": ctx.plant_hash, "synthesis": jsonable(info),
                                        "regime": regime_name(ctx.scenario)},
     )
     closed = lft_lower(gp.P, k)
@@ -213,11 +213,12 @@ def _synthesis_step(name: str, gp: GeneralizedPlant, cfg: DesignConfig, info: di
     return mres.K, np.asarray(mres.omega)
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """``value`` with numpy arrays and scalars turned into lists and Python numbers."""
     if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, np.generic):

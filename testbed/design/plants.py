@@ -155,7 +155,9 @@ class GeneralizedPlant:
 
 
 def _plant_block(g: ct.StateSpace) -> ct.StateSpace:
-    return ct.ss(g.A, g.B, g.C, g.D, inputs=vec("up"), outputs=vec("q"), name="G")
+    """G with outputs q, or [q; qd] (the torque level's velocity, 6 outputs)."""
+    outputs = vec("q") if g.noutputs == 3 else vec("q") + vec("qd")
+    return ct.ss(g.A, g.B, g.C, g.D, inputs=vec("up"), outputs=outputs, name="G")
 
 
 #: Shift of the plant's integrators for the S/KS/T plant [rad/s]: with the reference as the only
@@ -186,20 +188,25 @@ def mixed_sensitivity(g: ct.StateSpace, w: TrackingWeights, t_bandwidth: float =
 
 
 def tracking_blocks(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TrackingWeights,
-                     task: Array | None = None) -> list[ct.InputOutputSystem]:
+                     task: Array | None = None, disturbance: ct.TransferFunction | None = None,
+                     plant_inputs: tuple[str, ...] = ()) -> list[ct.InputOutputSystem]:
     """Plant with input multiplicative uncertainty and the tracking error with its weights.
 
-    up = u + wd + W_d d, zd = W_I u, e = W_r r - q; z_p = W_p e, or W_p T e with ``task`` T.
+    up = u + wd + W_d d (+ the signals ``plant_inputs``), zd = W_I u, e = W_r r - q;
+    z_p = W_p e, or W_p T e with ``task`` T. W_d is the constant ``w.disturbance``, or the
+    transfer function ``disturbance``.
     """
+    w_d = ct.tf([w.disturbance], [1.0]) if disturbance is None else disturbance
     extra = [] if task is None else [gain_ss(task, vec("e"), vec("et"), "task")]
     return extra + [
         _plant_block(g),
         diag_ss(w_unc, 3, "u", "zd", "WI"),
         diag_ss(w.performance(), 3, "e" if task is None else "et", "zp", "Wp"),
         diag_ss(ct.tf([w.effort], [1.0]), 3, "u", "zu", "Wu"),
-        diag_ss(ct.tf([w.disturbance], [1.0]), 3, "d", "dd", "Wd"),
+        diag_ss(w_d, 3, "d", "dd", "Wd"),
         diag_ss(ct.tf([w.reference], [1.0]), 3, "r", "rr", "Wr"),
-        ct.summing_junction(inputs=["u", "wd", "dd"], output="up", dimension=3, name="inp"),
+        ct.summing_junction(inputs=["u", "wd", "dd", *plant_inputs], output="up", dimension=3,
+                            name="inp"),
         ct.summing_junction(inputs=["rr", "-q"], output="e", dimension=3, name="err"),
     ]
 
@@ -225,8 +232,23 @@ def safety_augmented(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TrackingWe
     y = [e; s], s = n_q phi_a + W_n n          (safety measurement along J^+ n)
     Delta = diag(Delta_p [3x3], delta_theta, delta_s, Delta_perf).
     """
+    blocks = tracking_blocks(g, w_unc, w) + safety_blocks(sw, bar)
+    p = ct.interconnect(
+        blocks, inplist=["wd", "ws1", "ws2", "r", "d", "sig", "n", "u"],
+        outlist=["zd", "zs1", "zs2", "zp", "zs", "zu", "e", "s"],
+    )
+    theta_row = [-1, 0] if real_activation else [1, 0]
+    return GeneralizedPlant(
+        p, blk=[[3, 3], theta_row, [1, 0], [10, 7]], nmeas=6, ncon=3,
+        inputs=vec("wd") + ["ws1", "ws2"] + vec("r") + vec("d") + ["sig"] + vec("n") + vec("u"),
+        outputs=vec("zd") + ["zs1", "zs2"] + vec("zp") + ["zs"] + vec("zu") + vec("e") + vec("s"),
+    )
+
+
+def safety_blocks(sw: SafetyWeights, bar: BarrierLinearization) -> list[ct.InputOutputSystem]:
+    """The safety channel of :func:`safety_augmented` on the plant output q (signal names there)."""
     gv, nq = bar.gradient.reshape(1, 3), bar.direction.reshape(3, 1)
-    blocks = tracking_blocks(g, w_unc, w) + [
+    return [
         gain_ss(gv, vec("q"), ["gq"], "grad"),
         gain_ss(sw.gradient_error * gv, vec("q"), ["zs2"], "grad_err"),
         ct.ss(ct.tf([sw.demand, 0.0], [1.0, sw.demand_corner]), inputs=["sig"],
@@ -241,16 +263,6 @@ def safety_augmented(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TrackingWe
         diag_ss(ct.tf([sw.noise], [1.0]), 3, "n", "nn", "Wn"),
         ct.summing_junction(inputs=["sd", "nn"], output="s", dimension=3, name="meas_s"),
     ]
-    p = ct.interconnect(
-        blocks, inplist=["wd", "ws1", "ws2", "r", "d", "sig", "n", "u"],
-        outlist=["zd", "zs1", "zs2", "zp", "zs", "zu", "e", "s"],
-    )
-    theta_row = [-1, 0] if real_activation else [1, 0]
-    return GeneralizedPlant(
-        p, blk=[[3, 3], theta_row, [1, 0], [10, 7]], nmeas=6, ncon=3,
-        inputs=vec("wd") + ["ws1", "ws2"] + vec("r") + vec("d") + ["sig"] + vec("n") + vec("u"),
-        outputs=vec("zd") + ["zs1", "zs2"] + vec("zp") + ["zs"] + vec("zu") + vec("e") + vec("s"),
-    )
 
 
 def safety_augmented_literal(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TrackingWeights,

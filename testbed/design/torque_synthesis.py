@@ -30,19 +30,15 @@ import control as ct
 import mujoco
 import numpy as np
 
+from controllers.mpc_store import save_prediction_model
 from controllers.regime_store import regime_dir
 from controllers.robust.errors import SynthesisError
 from controllers.robust.ucover import ucover
-from controllers.torque_outer import TRANSFORM_KEY, lti_controller
+from controllers.torque_outer import lti_controller
 from testbed.arm.model import CONTROL_PERIOD_S, NominalArm, actuator_ids, substeps
 from testbed.arm.reference import sample_trajectory
 from testbed.arm.types import Array
-from testbed.design.designs import (
-    COVER_ORDER,
-    DesignContext,
-    save_design,
-    synthesize,
-)
+from testbed.design.designs import COVER_ORDER, DesignContext, save_design
 from testbed.design.identify import identify_outer_loop, plant_hash
 from testbed.design.regime_files import (
     cover_summary,
@@ -51,6 +47,8 @@ from testbed.design.regime_files import (
     say,
     write_manifest,
 )
+from testbed.design.torque_design_run import TORQUE_DESIGNS, synthesize_torque_design
+from testbed.design.torque_designs import FeedbackResidual, feedback_residual
 from testbed.design.torque_identify import collect_torque_data
 from testbed.design.uncertainty import (
     FAMILY_TIMES,
@@ -64,12 +62,14 @@ from testbed.scenarios import Scenario, Uncertainty
 from testbed.scenarios.regime import regime_name
 from testbed.scenarios.registry import FREE_INTRUSION_M
 
-#: The torque-level designs (no ``dsa_mu_literal``; ``dsa_mu_task`` on request).
-TORQUE_DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu")
 #: PRBS amplitude on the acceleration command [rad/s^2] during identification.
 ACCEL_AMPLITUDE = 5.0
 #: Finite-difference step of the nominal law's derivative [rad, rad/s].
 FD_STEP = 1e-6
+#: File name of the identified a -> q model (joint units, rad/s^2 -> rad) in the regime's folder,
+#: the prediction model of the torque-level MPC (same layout as the velocity level's
+#: ``outer_loop.model.npz``: x = [3 velocity modes; q], 1 ms).
+ACCELERATION_MODEL_FILE = "acceleration.model.npz"
 
 
 def _law(arm: NominalArm, q: Array, qdot: Array, accel: Array) -> Array:
@@ -144,29 +144,35 @@ def identify_acceleration_plant(scenario: Scenario) -> ct.StateSpace:
                                                    at="acceleration"))
 
 
-def prepare_torque(scenario: Scenario) -> tuple[DesignContext, Array]:
-    """Identify u -> q, cover the +-20 % family, linearize the barrier; the context and T.
+def prepare_torque(scenario: Scenario) -> tuple[DesignContext, Array, FeedbackResidual]:
+    """Identify u -> q, cover the +-20 % family, linearize the barrier; the context, T, Delta_k.
 
-    The cover's grid starts at the lap frequency 2 pi / period_s and each member is held at
-    its value there below it (:func:`~testbed.design.regime_files.hold_below`): a frozen
-    linearization of a double integrator family has an unbounded relative error at low
-    frequency (19 at 0.1 rad/s against 0.6 at 1 rad/s), which no loop acting within a lap sees.
+    The family is MuJoCo's linearization from the lap frequency 2 pi / period_s to 1000 rad/s.
+    Its cover has two parts (:mod:`testbed.design.torque_designs`): the input multiplicative
+    W_I, fitted from :data:`~testbed.design.torque_designs.MASS_COVER_FROM` up, where the
+    relative error is the mass error, and held at its value there below
+    (:func:`~testbed.design.regime_files.hold_below`); and below it the feedback residual
+    Delta_k, the frozen stiffness of the perturbed arm (:func:`feedback_residual`).
     """
     transform = input_transform(scenario)
     accel = identify_acceleration_plant(scenario)
     plant_d = ct.ss(accel.A, accel.B @ transform, accel.C, accel.D, accel.dt)
-    hold = 2 * np.pi / scenario.path.period_s
-    grid = np.logspace(np.log10(hold), 3, 50)
+    grid = np.logspace(np.log10(2 * np.pi / scenario.path.period_s), 3, 50)
     family = plant_family(plant_d, scenario, grid, spread=scenario.uncertainty.spread,
                           linearize=functools.partial(linearize_inverse_dynamics,
                                                       transform=transform, friction=False))
-    low = np.logspace(-3, np.log10(hold), 15, endpoint=False)
-    omega, nominal, responses = hold_below(family, plant_d, low)
+    residual = feedback_residual(family.omega, family.nominal, family.responses)
+    split = len(residual.omega)
+    mass = dataclasses.replace(
+        family, omega=family.omega[split:], responses=family.responses[:, split:],
+        nominal=family.nominal[split:], rel_error=family.rel_error[:, split:])
+    low = np.logspace(-3, np.log10(mass.omega[0]), 20, endpoint=False)
+    omega, nominal, responses = hold_below(mass, plant_d, low)
     cover = ucover(nominal, responses, omega, order=COVER_ORDER, side="input")
     ctx = DesignContext(scenario=scenario, plant_discrete=plant_d, plant=to_continuous(plant_d),
                         cover=cover, barrier=barrier_linearization(scenario),
                         plant_hash=plant_hash(plant_d))
-    return ctx, transform
+    return ctx, transform, residual
 
 
 def synthesize_torque(scenario: Scenario, names: Sequence[str] | None = None,
@@ -180,13 +186,16 @@ def synthesize_torque(scenario: Scenario, names: Sequence[str] | None = None,
     timings: dict[str, float] = {}
     start = time.perf_counter()
     say(verbose, f"regime {regime}: identifying a -> q through the nominal inverse dynamics ...")
-    ctx, transform = prepare_torque(scenario)
+    ctx, transform, residual = prepare_torque(scenario)
+    plant_d = ctx.plant_discrete
+    save_prediction_model(ct.ss(plant_d.A, plant_d.B @ np.linalg.inv(transform), plant_d.C,
+                                plant_d.D, plant_d.dt), out / ACCELERATION_MODEL_FILE)
     timings["prepare"] = time.perf_counter() - start
     results: dict[str, dict[str, Any]] = {}
     for name in tuple(names or TORQUE_DESIGNS):
         t0 = time.perf_counter()
         results[name] = run_design(functools.partial(
-            _synthesize_and_save, name, ctx, transform, out, verbose), name, verbose)
+            _synthesize_and_save, name, ctx, transform, residual, out, verbose), name, verbose)
         timings[name] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
     write_manifest(out, regime, scenario, results, timings, cover=cover_summary(
@@ -194,23 +203,19 @@ def synthesize_torque(scenario: Scenario, names: Sequence[str] | None = None,
     return timings
 
 
-def _synthesize_and_save(name: str, ctx: DesignContext, transform: Array, out: Path,
-                         verbose: bool) -> list[Path]:
+def _synthesize_and_save(name: str, ctx: DesignContext, transform: Array,
+                         residual: FeedbackResidual, out: Path, verbose: bool) -> list[Path]:
     """Synthesize ``name``; store it if its peak is below 1 and MuJoCo's closed loop holds.
 
     The closed loop: nominal masses, the regime's scenario with the obstacle out of reach, the
-    whole run.
-
-    A stored torque design is picked up by ``paper_torque`` runs as the regime's own, so one
-    that misses its specification (``hinf`` at gamma 2.69) or fails in MuJoCo (``mu`` at mu
-    0.992: unstable at 3.7 s, under the Sec. V disturbance) is not stored.
+    whole run. A stored torque design is picked up by ``paper_torque`` runs as the regime's
+    own, so one that misses its specification or fails in MuJoCo is not stored.
     """
-    design = synthesize(name, ctx, None, verbose)
+    design = synthesize_torque_design(name, ctx, transform, residual, verbose=verbose)
     peak = float(design.synthesis["mu_peak"])
     if not peak < 1.0:
         raise SynthesisError(f"{name}: peak {peak:.4g} >= 1 at the torque level, not stored "
                              "(docs/regimes.md)")
-    design = _at_torque(design, transform)
     check = dataclasses.replace(
         ctx.scenario, name=f"{ctx.scenario.name}_check", uncertainty=Uncertainty(mode="none"),
         obstacle=dataclasses.replace(ctx.scenario.obstacle, intrusion_m=FREE_INTRUSION_M))
@@ -219,14 +224,3 @@ def _synthesize_and_save(name: str, ctx: DesignContext, transform: Array, out: P
         raise SynthesisError(f"{name}: peak {peak:.4g}, but the nominal closed loop in MuJoCo "
                              f"({check.name}) failed: {run.failure}; not stored")
     return save_design(design, out)
-
-
-def _at_torque(design: Any, transform: Array) -> Any:
-    """The design's spec as a torque-level acceleration design (runs via InverseDynamics)."""
-    meta = dict(design.spec.metadata)
-    meta["synthesis"] = {**meta.get("synthesis", {}), TRANSFORM_KEY: transform.tolist(),
-                         "output": "u; tau = M0(q) (qddot_d + T u) + c0(q, qdot), T = "
-                                   "acceleration_transform (controllers/torque_outer.py)"}
-    design.spec = dataclasses.replace(design.spec, command_level="torque", feedforward=None,
-                                      metadata=meta)
-    return design

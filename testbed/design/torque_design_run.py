@@ -1,0 +1,119 @@
+"""Synthesize one torque-level design (``hinf``, ``mu``, ``dsa_mu``) into a stored-design record.
+
+The generalized plants are :mod:`testbed.design.torque_designs`'; the result is a
+:class:`testbed.design.designs.Design` whose spec runs through
+:class:`controllers.torque_outer.InverseDynamics`: inputs ``tracking_error``,
+``velocity_error`` (and ``safety_signal``), ``command_level = "torque"``, no feedforward
+(qddot_d is added by the law), the transform T in ``synthesis.acceleration_transform``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import control as ct
+import numpy as np
+
+from controllers.lti_spec import LTISpec
+from controllers.robust import hinfsyn_verified, musyn
+from controllers.robust.errors import SynthesisError
+from controllers.robust.lft import lft_lower
+from controllers.torque_outer import TRANSFORM_KEY
+from testbed.arm.model import CONTROL_PERIOD_S
+from testbed.arm.types import Array
+from testbed.design.designs import ACTIVATION_M, Design, DesignConfig, DesignContext, jsonable
+from testbed.design.plants import GeneralizedPlant
+from testbed.design.torque_designs import (
+    FeedbackResidual,
+    TorqueWeights,
+    disturbance_bound,
+    torque_performance,
+    torque_safety,
+    torque_tracking,
+)
+from testbed.design.uncertainty import barrier_residual
+from testbed.scenarios.regime import regime_name
+
+#: The torque-level designs.
+TORQUE_DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu")
+#: D-K iterations and D-fit order of the torque designs.
+MAX_ITER, FIT_ORDER = 4, 3
+
+
+def torque_plant(name: str, ctx: DesignContext, w: TorqueWeights, d_gain: float,
+                 feedback: float) -> GeneralizedPlant:
+    """The generalized plant of torque design ``name`` (safety weights: the velocity level's).
+
+    ``d_gain``: W_d [u units]; ``feedback``: W_k of Delta_k [u units per rad].
+    """
+    if name == "hinf":
+        return torque_performance(ctx.plant, w, d_gain)
+    if name == "mu":
+        return torque_tracking(ctx.plant, ctx.cover_weight, w, d_gain, feedback)
+    if name == "dsa_mu":
+        cfg = DesignConfig()
+        residual = barrier_residual(ctx.scenario, cfg.activation_m, cfg.localization_std_m)
+        safety = dataclasses.replace(cfg.safety, gradient_error=residual)
+        return torque_safety(ctx.plant, ctx.cover_weight, w, d_gain, feedback, safety,
+                             ctx.barrier)
+    raise SynthesisError(f"unknown torque design {name!r}; valid: {', '.join(TORQUE_DESIGNS)}")
+
+
+def synthesize_torque_design(name: str, ctx: DesignContext, transform: Array,
+                             residual: FeedbackResidual, weights: TorqueWeights | None = None,
+                             verbose: bool = True) -> Design:
+    """H-inf (``hinf``) or D-K (``mu``, ``dsa_mu``) on the torque-level plant; Tustin at 1 kHz.
+
+    ``residual``: Delta_k of the cover (:func:`testbed.design.torque_designs.feedback_residual`).
+    """
+    w = weights or TorqueWeights()
+    d_gain = w.disturbance if w.disturbance is not None else disturbance_bound(ctx.scenario,
+                                                                              transform)
+    gp = torque_plant(name, ctx, w, d_gain, residual.bound)
+    start = time.perf_counter()
+    info: dict[str, Any] = {"design": name, "blk": gp.blk, "nmeas": gp.nmeas, "ncon": gp.ncon,
+                            "disturbance_gain": d_gain, "feedback_cover": residual.bound}
+    if name == "hinf":
+        result = hinfsyn_verified(gp.P, gp.nmeas, gp.ncon)
+        k, omega = result.K, np.logspace(-2, 4, 300)
+        info.update(method="hinfsyn_verified (sb10fd bisection)", gamma=result.gamma,
+                    mu_peak=result.gamma, history=[])
+    else:
+        if verbose:
+            print(f"D-K iteration: {name} (torque level)")
+        res = musyn(gp.P, gp.nmeas, gp.ncon, gp.blk, max_iter=MAX_ITER, fit_order=FIT_ORDER,
+                    verbose=verbose)
+        k, omega = res.K, np.asarray(res.omega)
+        info.update(method="musyn (D-K)", gamma=res.gamma, mu_peak=res.mu_peak,
+                    mu_lower_peak=float(np.max(res.bounds.lower)),
+                    best_iteration=res.best_iteration,
+                    history=[dataclasses.asdict(it) for it in res.history])
+    info["seconds"] = time.perf_counter() - start
+    return _design(name, ctx, gp, k, omega, transform, w, info)
+
+
+def _design(name: str, ctx: DesignContext, gp: GeneralizedPlant, k: ct.StateSpace,
+            omega: Array, transform: Array, w: TorqueWeights, info: dict[str, Any]) -> Design:
+    inputs: tuple[str, ...] = ("tracking_error", "velocity_error")
+    params: dict[str, dict[str, float]] = {}
+    if name == "dsa_mu":
+        inputs += ("safety_signal",)
+        params = {"safety_signal": {"activation_m": ACTIVATION_M}}
+    info.update(
+        weights=jsonable(dataclasses.asdict(w)), continuous_order=int(k.nstates),
+        cover={"num": ctx.cover_weight.num[0][0].tolist(),
+               "den": ctx.cover_weight.den[0][0].tolist(), "order": ctx.cover.order,
+               "side": ctx.cover.side},
+        discretization=f"Tustin (bilinear), dt = {CONTROL_PERIOD_S} s",
+        **{TRANSFORM_KEY: np.asarray(transform).tolist()},
+        output="u; tau = M0(q) (qddot_d + T u) + c0(q, qdot), T = acceleration_transform "
+               "(controllers/torque_outer.py)")
+    kd = ct.sample_system(k, CONTROL_PERIOD_S, method="bilinear")
+    spec = LTISpec(A=kd.A, B=kd.B, C=kd.C, D=kd.D, dt=CONTROL_PERIOD_S, name=name,
+                   command_level="torque", inputs=inputs, feedforward=None, input_params=params,
+                   metadata={"plant_hash": ctx.plant_hash, "synthesis": jsonable(info),
+                             "regime": regime_name(ctx.scenario)})
+    return Design(name=name, generalized=gp, K=k, spec=spec, closed_loop=lft_lower(gp.P, k),
+                  omega=omega, synthesis=info)
