@@ -161,11 +161,11 @@ def make_controller(name_or_path: str) -> Controller:
         return lti_controller(load_lti(name_or_path))  # an acceleration design: torque_outer
     if name_or_path.endswith(".mat"):
         return LTIController(load_mat(name_or_path))
-    if (SYNTHESIZED_DIR / f"{name_or_path}.npz").is_file():
-        return synthesized(name_or_path)
     regime, sep, short = name_or_path.partition("/")
     if sep and (SYNTHESIZED_DIR / regime).is_dir():  # REGIME/NAME (controllers/regime_store.py)
         return regime_controller(SYNTHESIZED_DIR, regime, short)
+    if not sep and (SYNTHESIZED_DIR / f"{name_or_path}.npz").is_file():
+        return synthesized(name_or_path)
     raise ControllerError(
         f"unknown controller {name_or_path!r}; valid: {', '.join(controller_names())} "
         f"(or a path to NAME.npz or K.mat)"

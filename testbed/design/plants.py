@@ -189,20 +189,22 @@ def mixed_sensitivity(g: ct.StateSpace, w: TrackingWeights, t_bandwidth: float =
 
 def tracking_blocks(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TrackingWeights,
                      task: Array | None = None, disturbance: ct.TransferFunction | None = None,
-                     plant_inputs: tuple[str, ...] = ()) -> list[ct.InputOutputSystem]:
+                     plant_inputs: tuple[str, ...] = (), effort: ct.TransferFunction | None = None
+                     ) -> list[ct.InputOutputSystem]:
     """Plant with input multiplicative uncertainty and the tracking error with its weights.
 
     up = u + wd + W_d d (+ the signals ``plant_inputs``), zd = W_I u, e = W_r r - q;
     z_p = W_p e, or W_p T e with ``task`` T. W_d is the constant ``w.disturbance``, or the
-    transfer function ``disturbance``.
+    transfer function ``disturbance``; W_u the constant ``w.effort``, or ``effort``.
     """
     w_d = ct.tf([w.disturbance], [1.0]) if disturbance is None else disturbance
+    w_u = ct.tf([w.effort], [1.0]) if effort is None else effort
     extra = [] if task is None else [gain_ss(task, vec("e"), vec("et"), "task")]
     return extra + [
         _plant_block(g),
         diag_ss(w_unc, 3, "u", "zd", "WI"),
         diag_ss(w.performance(), 3, "e" if task is None else "et", "zp", "Wp"),
-        diag_ss(ct.tf([w.effort], [1.0]), 3, "u", "zu", "Wu"),
+        diag_ss(w_u, 3, "u", "zu", "Wu"),
         diag_ss(w_d, 3, "d", "dd", "Wd"),
         diag_ss(ct.tf([w.reference], [1.0]), 3, "r", "rr", "Wr"),
         ct.summing_junction(inputs=["u", "wd", "dd", *plant_inputs], output="up", dimension=3,

@@ -24,7 +24,7 @@ from controllers.torque_outer import TRANSFORM_KEY
 from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.types import Array
 from testbed.design.designs import ACTIVATION_M, Design, DesignConfig, DesignContext, jsonable
-from testbed.design.plants import GeneralizedPlant
+from testbed.design.plants import GeneralizedPlant, SafetyWeights
 from testbed.design.torque_designs import (
     FeedbackResidual,
     TorqueWeights,
@@ -40,6 +40,27 @@ from testbed.scenarios.regime import regime_name
 TORQUE_DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu")
 #: D-K iterations and D-fit order of the torque designs.
 MAX_ITER, FIT_ORDER = 4, 3
+#: ``dsa_mu``'s tracking bandwidth [rad/s] and safety weight W_s. At ``mu``'s 30 rad/s the
+#: tracking loop is too stiff for the safety signal to move the arm (W_s = 200: mu 0.92, min h
+#: -13.7 mm on `paper_torque`; W_s = 500: mu 1.43); at 10 rad/s, W_s = 300 gives mu 0.86 and
+#: min h +4.1 mm at the four mass corners (W_s = 1000: mu 1.38).
+DSA_BANDWIDTH, DSA_SAFETY_GAIN = 10.0, 300.0
+
+
+def default_weights(name: str) -> TorqueWeights:
+    """The torque-level specification of design ``name`` (``dsa_mu``: :data:`DSA_BANDWIDTH`)."""
+    w = TorqueWeights()
+    if name != "dsa_mu":
+        return w
+    return dataclasses.replace(w, tracking=dataclasses.replace(w.tracking,
+                                                               bandwidth=DSA_BANDWIDTH))
+
+
+def dsa_safety(ctx: DesignContext) -> SafetyWeights:
+    """``dsa_mu``'s safety weights: the velocity level's, W_s = :data:`DSA_SAFETY_GAIN`."""
+    cfg = DesignConfig()
+    residual = barrier_residual(ctx.scenario, cfg.activation_m, cfg.localization_std_m)
+    return dataclasses.replace(cfg.safety, gradient_error=residual, gain=DSA_SAFETY_GAIN)
 
 
 def torque_plant(name: str, ctx: DesignContext, w: TorqueWeights, d_gain: float,
@@ -53,10 +74,7 @@ def torque_plant(name: str, ctx: DesignContext, w: TorqueWeights, d_gain: float,
     if name == "mu":
         return torque_tracking(ctx.plant, ctx.cover_weight, w, d_gain, feedback)
     if name == "dsa_mu":
-        cfg = DesignConfig()
-        residual = barrier_residual(ctx.scenario, cfg.activation_m, cfg.localization_std_m)
-        safety = dataclasses.replace(cfg.safety, gradient_error=residual)
-        return torque_safety(ctx.plant, ctx.cover_weight, w, d_gain, feedback, safety,
+        return torque_safety(ctx.plant, ctx.cover_weight, w, d_gain, feedback, dsa_safety(ctx),
                              ctx.barrier)
     raise SynthesisError(f"unknown torque design {name!r}; valid: {', '.join(TORQUE_DESIGNS)}")
 
@@ -68,7 +86,7 @@ def synthesize_torque_design(name: str, ctx: DesignContext, transform: Array,
 
     ``residual``: Delta_k of the cover (:func:`testbed.design.torque_designs.feedback_residual`).
     """
-    w = weights or TorqueWeights()
+    w = weights or default_weights(name)
     d_gain = w.disturbance if w.disturbance is not None else disturbance_bound(ctx.scenario,
                                                                               transform)
     gp = torque_plant(name, ctx, w, d_gain, residual.bound)
@@ -101,6 +119,7 @@ def _design(name: str, ctx: DesignContext, gp: GeneralizedPlant, k: ct.StateSpac
     if name == "dsa_mu":
         inputs += ("safety_signal",)
         params = {"safety_signal": {"activation_m": ACTIVATION_M}}
+        info["safety_weights"] = jsonable(dataclasses.asdict(dsa_safety(ctx)))
     info.update(
         weights=jsonable(dataclasses.asdict(w)), continuous_order=int(k.nstates),
         cover={"num": ctx.cover_weight.num[0][0].tolist(),

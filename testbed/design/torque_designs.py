@@ -56,6 +56,10 @@ class TorqueWeights:
         12.6-25 rad/s) is inside it.
     velocity_noise : float
         W_n on e_dot [rad/s]: five times the `paper` velocity noise std (2e-3 rad/s).
+    effort_corner : float, optional
+        w_u [rad/s] of :meth:`effort`; None: W_u constant. With a constant W_u = 1e-3 the `mu`
+        design turned the sensor noise into TV(u) = 6643 N m on `paper_torque_free` (ctc:
+        2177); rising from 100 rad/s it is 2030 N m, the RMSE 0.33 mm instead of 0.19 mm.
 
     """
 
@@ -64,6 +68,14 @@ class TorqueWeights:
     disturbance: float | None = None
     disturbance_corner: float = 100.0
     velocity_noise: float = 0.01
+    effort_corner: float | None = 100.0
+
+    def effort(self) -> ct.TransferFunction:
+        """W_u(s) = W_u0 (s / w_u + 1) / (s / (100 w_u) + 1): a hundred times W_u0 above w_u."""
+        w_u0, corner = self.tracking.effort, self.effort_corner
+        if corner is None:
+            return ct.tf([w_u0], [1.0])
+        return ct.tf([w_u0 / corner, w_u0], [1.0 / (100.0 * corner), 1.0])
 
 
 def disturbance_bound(scenario: Scenario, transform: Array, stride: int = 50) -> float:
@@ -159,7 +171,7 @@ def _blocks(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TorqueWeights, d_ga
     w_d = ct.tf([d_gain * corner], [1.0, corner])
     extra = () if feedback is None else ("wk",)
     blocks = tracking_blocks(with_velocity(g), w_unc, w.tracking, disturbance=w_d,
-                             plant_inputs=extra) + _velocity_blocks(w)
+                             plant_inputs=extra, effort=w.effort()) + _velocity_blocks(w)
     if feedback is not None:
         blocks.append(diag_ss(ct.tf([feedback], [1.0]), 3, "q", "zk", "Wk"))
     return blocks

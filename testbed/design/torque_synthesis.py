@@ -1,6 +1,6 @@
 """Torque-level synthesis: the designs on the arm linearized by its nominal inverse dynamics.
 
-The design plant is a -> q with tau = M0(q) (qddot_d + a) + c0(q, qdot)
+The design plant is u -> q with tau = M0(q) (qddot_d + T u) + c0(q, qdot)
 (:mod:`controllers.torque_outer`: why not tau -> q directly). Its pipeline mirrors the velocity
 level's (:mod:`testbed.design.designs`):
 
@@ -10,11 +10,13 @@ level's (:mod:`testbed.design.designs`):
   :func:`testbed.design.identify.identify_outer_loop`); friction is in the data;
 - cover: MuJoCo's linearization at the mass/inertia corners and interior samples
   (:func:`linearize_inverse_dynamics`: ``mjd_transitionFD`` of the perturbed arm composed
-  with the nominal law's own derivative), held below the grid as the velocity regimes'
-  (:func:`testbed.design.regime_synthesis.hold_below`); Delta_p is now sized by the masses;
-- designs: ``hinf``, ``mu``, ``dsa_mu`` (``dsa_mu_task`` too when asked) with the default
-  weights, stored with ``feedforward = "reference_acceleration"`` and ``command_level =
-  "torque"`` if their peak is below 1 (none is: the cover exceeds 1, docs/regimes.md).
+  with the nominal law's own derivative), in two parts (:func:`torque_cover`): W_I of the
+  mass error above 10 rad/s and the feedback residual Delta_k (the frozen stiffness) below;
+- designs (:mod:`testbed.design.torque_design_run`): ``hinf``, ``mu``, ``dsa_mu`` with the
+  torque-level weights (:class:`testbed.design.torque_designs.TorqueWeights`), measuring the
+  velocity error too, stored with ``command_level = "torque"`` if their peak is below 1 and
+  the nominal closed loop holds in MuJoCo; the identified a -> q model is stored for
+  ``mpc_torque`` (:data:`ACCELERATION_MODEL_FILE`).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ import numpy as np
 from controllers.mpc_store import save_prediction_model
 from controllers.regime_store import regime_dir
 from controllers.robust.errors import SynthesisError
-from controllers.robust.ucover import ucover
+from controllers.robust.ucover import UcoverResult, ucover
 from controllers.torque_outer import lti_controller
 from testbed.arm.model import CONTROL_PERIOD_S, NominalArm, actuator_ids, substeps
 from testbed.arm.reference import sample_trajectory
@@ -52,6 +54,7 @@ from testbed.design.torque_designs import FeedbackResidual, feedback_residual
 from testbed.design.torque_identify import collect_torque_data
 from testbed.design.uncertainty import (
     FAMILY_TIMES,
+    PlantFamily,
     barrier_linearization,
     plant_family,
     to_continuous,
@@ -144,8 +147,28 @@ def identify_acceleration_plant(scenario: Scenario) -> ct.StateSpace:
                                                    at="acceleration"))
 
 
-def prepare_torque(scenario: Scenario) -> tuple[DesignContext, Array, FeedbackResidual]:
-    """Identify u -> q, cover the +-20 % family, linearize the barrier; the context, T, Delta_k.
+@dataclasses.dataclass(frozen=True)
+class TorqueCover:
+    """The torque level's two-part cover of the +-20 % family and the family it covers.
+
+    Attributes
+    ----------
+    cover : UcoverResult
+        W_I, fitted from the split up and held below it.
+    residual : FeedbackResidual
+        Delta_k below the split.
+    family : PlantFamily
+        MuJoCo's linearizations on the grid from the lap frequency to 1000 rad/s.
+
+    """
+
+    cover: UcoverResult
+    residual: FeedbackResidual
+    family: PlantFamily
+
+
+def torque_cover(scenario: Scenario, plant_d: ct.StateSpace, transform: Array) -> TorqueCover:
+    """Cover the family of ``scenario`` around the identified u -> q model ``plant_d``.
 
     The family is MuJoCo's linearization from the lap frequency 2 pi / period_s to 1000 rad/s.
     Its cover has two parts (:mod:`testbed.design.torque_designs`): the input multiplicative
@@ -154,9 +177,6 @@ def prepare_torque(scenario: Scenario) -> tuple[DesignContext, Array, FeedbackRe
     (:func:`~testbed.design.regime_files.hold_below`); and below it the feedback residual
     Delta_k, the frozen stiffness of the perturbed arm (:func:`feedback_residual`).
     """
-    transform = input_transform(scenario)
-    accel = identify_acceleration_plant(scenario)
-    plant_d = ct.ss(accel.A, accel.B @ transform, accel.C, accel.D, accel.dt)
     grid = np.logspace(np.log10(2 * np.pi / scenario.path.period_s), 3, 50)
     family = plant_family(plant_d, scenario, grid, spread=scenario.uncertainty.spread,
                           linearize=functools.partial(linearize_inverse_dynamics,
@@ -169,10 +189,22 @@ def prepare_torque(scenario: Scenario) -> tuple[DesignContext, Array, FeedbackRe
     low = np.logspace(-3, np.log10(mass.omega[0]), 20, endpoint=False)
     omega, nominal, responses = hold_below(mass, plant_d, low)
     cover = ucover(nominal, responses, omega, order=COVER_ORDER, side="input")
+    return TorqueCover(cover=cover, residual=residual, family=family)
+
+
+def prepare_torque(scenario: Scenario) -> tuple[DesignContext, Array, FeedbackResidual]:
+    """Identify u -> q, cover the +-20 % family (:func:`torque_cover`), linearize the barrier.
+
+    Returns the design context, the input transform T and Delta_k.
+    """
+    transform = input_transform(scenario)
+    accel = identify_acceleration_plant(scenario)
+    plant_d = ct.ss(accel.A, accel.B @ transform, accel.C, accel.D, accel.dt)
+    covered = torque_cover(scenario, plant_d, transform)
     ctx = DesignContext(scenario=scenario, plant_discrete=plant_d, plant=to_continuous(plant_d),
-                        cover=cover, barrier=barrier_linearization(scenario),
+                        cover=covered.cover, barrier=barrier_linearization(scenario),
                         plant_hash=plant_hash(plant_d))
-    return ctx, transform, residual
+    return ctx, transform, covered.residual
 
 
 def synthesize_torque(scenario: Scenario, names: Sequence[str] | None = None,
