@@ -32,6 +32,7 @@ from controllers.cbf import CBFFilter
 from controllers.governor import ReferenceGovernor
 from controllers.lti import LTIController
 from controllers.mpc import MPC
+from controllers.torque_outer import InverseDynamics
 from testbed.errors import ControllerError
 
 #: The measurement group whose activation is an LTI controller's knob.
@@ -40,6 +41,8 @@ SAFETY_GROUP = "safety_signal"
 
 def knob_name(controller: Controller) -> str | None:
     """What the margin of ``controller`` means ("h_act", "d_m"), or None if it has no knob."""
+    if isinstance(controller, InverseDynamics):  # a torque-level design: its LTI part's knob
+        return knob_name(controller.inner)
     if isinstance(controller, LTIController):
         return "h_act" if SAFETY_GROUP in controller.spec.inputs else None
     if isinstance(controller, StaticRepulsive):
@@ -53,6 +56,8 @@ def knob_name(controller: Controller) -> str | None:
 
 def margin_of(controller: Controller) -> float | None:
     """The current value of the knob [m], or None for a controller without one."""
+    if isinstance(controller, InverseDynamics):
+        return margin_of(controller.inner)
     if isinstance(controller, LTIController):
         params = controller.spec.input_params.get(SAFETY_GROUP)
         return None if params is None else float(params["activation_m"])
@@ -84,6 +89,10 @@ def with_margin(controller: Controller, margin: float) -> Controller:
             and (margin > 0 or name != "h_act")):
         raise ControllerError(f"{controller.name}: {name} must be a finite number "
                               f"{'> 0' if name == 'h_act' else '>= 0'} [m], got {margin!r}")
+    if isinstance(controller, InverseDynamics):
+        inner = with_margin(controller.inner, margin)
+        assert isinstance(inner, LTIController)
+        return InverseDynamics(inner)
     if isinstance(controller, LTIController):
         spec = controller.spec
         params = dict(spec.input_params)

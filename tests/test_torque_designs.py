@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from conftest import paper_corner, rebuilt_mu_peak
-from controllers.registry import SYNTHESIZED_DIR, make_controller
+from controllers.knobs import margin_of
 from controllers.regime_store import design_regime
+from controllers.registry import SYNTHESIZED_DIR, make_controller
 from controllers.robust.freqresp import freqresp_batch
 from controllers.torque_outer import InverseDynamics
 from testbed.design.torque_designs import FEEDBACK_MARGIN, MASS_COVER_FROM
@@ -31,7 +32,7 @@ from testbed.scenarios import SCENARIOS
 TORQUE_DIR = SYNTHESIZED_DIR / "paper_torque"
 pytestmark = pytest.mark.skipif(not (TORQUE_DIR / "mu.npz").is_file(),
                                 reason="no controllers/synthesized/paper_torque/mu.npz")
-DESIGNS = ("hinf", "mu", "dsa_mu")
+DESIGNS = ("hinf", "mu", "dsa_mu", "dsa_mu_task")
 MASS_CORNERS = ((1.2, 1.2, 1.2), (0.8, 0.8, 0.8), (1.2, 1.2, 0.8), (0.8, 0.8, 1.2))
 
 
@@ -59,9 +60,13 @@ def test_a_stored_torque_design_runs_through_the_inverse_dynamics(name: str) -> 
     assert controller.spec.inputs[:2] == ("tracking_error", "velocity_error")
     with pytest.raises(ControllerError, match="designed for regime 'paper_torque'"):
         check_regimes(SCENARIOS.get("paper"), {name: controller})
+    if name.startswith("dsa_mu"):  # the safety knob reaches the LTI part: NAME@M
+        moved = make_controller(f"paper_torque/{name}@0.04")
+        assert isinstance(moved, InverseDynamics) and margin_of(moved) == 0.04
+        assert design_regime(moved) == "paper_torque"
 
 
-@pytest.mark.parametrize("name", ["mu", "dsa_mu"])
+@pytest.mark.parametrize("name", ["mu", "dsa_mu", "dsa_mu_task"])
 def test_the_torque_certificates_hold_on_the_rebuilt_closed_loop(name: str) -> None:
     """N = F_l(P, K) from the stored P and K, mussv on the grid: the peak is below 1."""
     peak, _, _ = rebuilt_mu_peak(f"paper_torque/{name}")
@@ -125,11 +130,15 @@ def test_the_masses_barely_move_the_robust_torque_design() -> None:
     assert 0.0 < change < 0.05
 
 
-def test_torque_dsa_mu_keeps_min_h_at_the_four_mass_corners() -> None:
-    """Measured (seed 0, 7 s): min h +1.21 mm at every corner, RMSE 17.07-17.09 mm."""
+@pytest.mark.parametrize(("name", "rmse_mm"), [("dsa_mu", 17.1), ("dsa_mu_task", 12.1)])
+def test_torque_dsa_mu_keeps_min_h_at_the_four_mass_corners(name: str, rmse_mm: float) -> None:
+    """Measured (seed 0, 7 s): dsa_mu min h +1.21 mm at every corner, RMSE 17.07-17.09 mm;
+    dsa_mu_task (task-space W_p, h_act 35 mm) +1.42 mm, RMSE 12.02-12.09 mm (ctc_hocbf:
+    21.3 mm, mpc_torque 20.2 mm at d_m = 1 cm, min h +10 mm)."""
     torque = SCENARIOS.get("paper_torque")
     for corner in MASS_CORNERS:
         scenario = dataclasses.replace(paper_corner(corner), name="corner",
                                        actuation=torque.actuation, obstacle=torque.obstacle)
-        run = simulate(scenario, make_controller("paper_torque/dsa_mu"), 0)
+        run = simulate(scenario, make_controller(f"paper_torque/{name}"), 0)
         assert not run.diverged and run.metrics["min_h_m"] >= 0.0, (corner, run.metrics)
+        assert run.metrics["rmse_m"] == pytest.approx(rmse_mm * 1e-3, rel=0.02)

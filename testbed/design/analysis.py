@@ -80,10 +80,11 @@ def common_robustness(name: str, directory: Path = SYNTHESIZED_DIR) -> dict[str,
     """Mu of a design's tracking part on the classical-mu model (Delta_p + tracking)."""
     common = load_analysis(directory, "mu")
     p: ct.StateSpace = common["P"]
+    nmeas, ncon = int(common["nmeas"]), int(common["ncon"])  # 3, 3; at the torque level 6, 3
     k = load_analysis(directory, name)["K"]
-    if k.ninputs > 3:
-        k = k[:, :3]  # safety input at zero: the inactive mode
-    n_sys = p.lft(k, nu=3, ny=3)
+    if k.ninputs > nmeas:
+        k = k[:, :nmeas]  # safety input at zero: the inactive mode
+    n_sys = p.lft(k, nu=ncon, ny=nmeas)
     resp = freqresp_batch(n_sys, GRID)
     blk = common["blk"]
     n_w, n_z = _perf_channels(blk)

@@ -72,11 +72,21 @@ def run_design(run: Callable[[], list[Path]], name: str, verbose: bool) -> dict[
 
 def write_manifest(out: Path, regime: str, scenario: Scenario, results: dict[str, Any],
                    timings: dict[str, float], **extra: Any) -> Path:
-    """``regime.json``: the regime, its scenario, each design's result, the timings [s]."""
+    """``regime.json``: the regime, its scenario, each design's result, the timings [s].
+
+    A manifest of the same regime already there keeps the entries of the designs not made now
+    (``synthesize --only NAME`` updates its own).
+    """
     path = out / REGIME_MANIFEST
     out.mkdir(parents=True, exist_ok=True)
+    seconds = {k: round(v, 2) for k, v in timings.items()}
+    if path.is_file():
+        old = json.loads(path.read_text())
+        if old.get("regime") == regime:
+            results = {**old.get("designs", {}), **results}
+            seconds = {**old.get("seconds", {}), **seconds}
     data = {"regime": regime, "scenario": scenario.to_dict(), "designs": results,
-            "seconds": {k: round(v, 2) for k, v in timings.items()}, **extra}
+            "seconds": seconds, **extra}
     path.write_text(json.dumps(data, indent=2) + "\n")
     return path
 

@@ -1,4 +1,4 @@
-"""Synthesize one torque-level design (``hinf``, ``mu``, ``dsa_mu``) into a stored-design record.
+"""Synthesize one torque-level design (``hinf``, ``mu``, ``dsa_mu``, ``dsa_mu_task``) into a record.
 
 The generalized plants are :mod:`testbed.design.torque_designs`'; the result is a
 :class:`testbed.design.designs.Design` whose spec runs through
@@ -25,6 +25,7 @@ from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.types import Array
 from testbed.design.designs import ACTIVATION_M, Design, DesignConfig, DesignContext, jsonable
 from testbed.design.plants import GeneralizedPlant, SafetyWeights
+from testbed.design.task import task_map
 from testbed.design.torque_designs import (
     FeedbackResidual,
     TorqueWeights,
@@ -37,7 +38,7 @@ from testbed.design.uncertainty import barrier_residual
 from testbed.scenarios.regime import regime_name
 
 #: The torque-level designs.
-TORQUE_DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu")
+TORQUE_DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu", "dsa_mu_task")
 #: D-K iterations and D-fit order of the torque designs.
 MAX_ITER, FIT_ORDER = 4, 3
 #: ``dsa_mu``'s tracking bandwidth [rad/s] and safety weight W_s. At ``mu``'s 30 rad/s the
@@ -45,12 +46,16 @@ MAX_ITER, FIT_ORDER = 4, 3
 #: -13.7 mm on `paper_torque`; W_s = 500: mu 1.43); at 10 rad/s, W_s = 300 gives mu 0.86 and
 #: min h +4.1 mm at the four mass corners (W_s = 1000: mu 1.38).
 DSA_BANDWIDTH, DSA_SAFETY_GAIN = 10.0, 300.0
+#: h_act [m] per safety design. ``dsa_mu_task`` (``dsa_mu`` with W_p on T e, T = diag(2, 2, 1)
+#: J_task(q_0), as the velocity level's task-space weight) at 30 mm: min h -0.74 mm on
+#: `paper_torque` seed 0 at the mass corners; 32.5 mm: +0.34; 35 mm: +1.42 (RMSE 12.05 mm).
+ACTIVATION: dict[str, float] = {"dsa_mu": ACTIVATION_M, "dsa_mu_task": 0.035}
 
 
 def default_weights(name: str) -> TorqueWeights:
     """The torque-level specification of design ``name`` (``dsa_mu``: :data:`DSA_BANDWIDTH`)."""
     w = TorqueWeights()
-    if name != "dsa_mu":
+    if name not in ("dsa_mu", "dsa_mu_task"):
         return w
     return dataclasses.replace(w, tracking=dataclasses.replace(w.tracking,
                                                                bandwidth=DSA_BANDWIDTH))
@@ -73,16 +78,17 @@ def torque_plant(name: str, ctx: DesignContext, w: TorqueWeights, d_gain: float,
         return torque_performance(ctx.plant, w, d_gain)
     if name == "mu":
         return torque_tracking(ctx.plant, ctx.cover_weight, w, d_gain, feedback)
-    if name == "dsa_mu":
+    if name in ("dsa_mu", "dsa_mu_task"):
+        task = task_map(ctx.barrier.q) if name == "dsa_mu_task" else None
         return torque_safety(ctx.plant, ctx.cover_weight, w, d_gain, feedback, dsa_safety(ctx),
-                             ctx.barrier)
+                             ctx.barrier, task)
     raise SynthesisError(f"unknown torque design {name!r}; valid: {', '.join(TORQUE_DESIGNS)}")
 
 
 def synthesize_torque_design(name: str, ctx: DesignContext, transform: Array,
                              residual: FeedbackResidual, weights: TorqueWeights | None = None,
                              verbose: bool = True) -> Design:
-    """H-inf (``hinf``) or D-K (``mu``, ``dsa_mu``) on the torque-level plant; Tustin at 1 kHz.
+    """H-inf (``hinf``) or D-K (the others) on the torque-level plant; Tustin at 1 kHz.
 
     ``residual``: Delta_k of the cover (:func:`testbed.design.torque_designs.feedback_residual`).
     """
@@ -116,9 +122,9 @@ def _design(name: str, ctx: DesignContext, gp: GeneralizedPlant, k: ct.StateSpac
             omega: Array, transform: Array, w: TorqueWeights, info: dict[str, Any]) -> Design:
     inputs: tuple[str, ...] = ("tracking_error", "velocity_error")
     params: dict[str, dict[str, float]] = {}
-    if name == "dsa_mu":
+    if name in ("dsa_mu", "dsa_mu_task"):
         inputs += ("safety_signal",)
-        params = {"safety_signal": {"activation_m": ACTIVATION_M}}
+        params = {"safety_signal": {"activation_m": ACTIVATION[name]}}
         info["safety_weights"] = jsonable(dataclasses.asdict(dsa_safety(ctx)))
     info.update(
         weights=jsonable(dataclasses.asdict(w)), continuous_order=int(k.nstates),

@@ -165,12 +165,15 @@ def _velocity_blocks(w: TorqueWeights) -> list[ct.InputOutputSystem]:
 
 
 def _blocks(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TorqueWeights, d_gain: float,
-            feedback: float | None) -> list[ct.InputOutputSystem]:
-    """Tracking with W_d a low-pass, e_dot, and Delta_k (z_k = W_k q, w_k into the plant)."""
+            feedback: float | None, task: Array | None = None) -> list[ct.InputOutputSystem]:
+    """Tracking with W_d a low-pass, e_dot, and Delta_k (z_k = W_k q, w_k into the plant).
+
+    ``task``: W_p weights T e instead of e (the task-space weight of ``dsa_mu_task``).
+    """
     corner = w.disturbance_corner
     w_d = ct.tf([d_gain * corner], [1.0, corner])
     extra = () if feedback is None else ("wk",)
-    blocks = tracking_blocks(with_velocity(g), w_unc, w.tracking, disturbance=w_d,
+    blocks = tracking_blocks(with_velocity(g), w_unc, w.tracking, task=task, disturbance=w_d,
                              plant_inputs=extra, effort=w.effort()) + _velocity_blocks(w)
     if feedback is not None:
         blocks.append(diag_ss(ct.tf([feedback], [1.0]), 3, "q", "zk", "Wk"))
@@ -207,14 +210,14 @@ def torque_performance(g: ct.StateSpace, w: TorqueWeights, d_gain: float) -> Gen
 
 
 def torque_safety(g: ct.StateSpace, w_unc: ct.TransferFunction, w: TorqueWeights,
-                  d_gain: float, feedback: float, sw: SafetyWeights, bar: BarrierLinearization
-                  ) -> GeneralizedPlant:
+                  d_gain: float, feedback: float, sw: SafetyWeights, bar: BarrierLinearization,
+                  task: Array | None = None) -> GeneralizedPlant:
     """``dsa_mu`` at the torque level: the velocity level's SAGP with y = [e; e_dot; s].
 
     The safety channel is :func:`testbed.design.plants.safety_blocks`';
-    Delta = diag(Delta_p, Delta_k, delta_theta, delta_s, Delta_perf).
+    Delta = diag(Delta_p, Delta_k, delta_theta, delta_s, Delta_perf). ``task``: W_p on T e.
     """
-    blocks = _blocks(g, w_unc, w, d_gain, feedback) + safety_blocks(sw, bar)
+    blocks = _blocks(g, w_unc, w, d_gain, feedback, task) + safety_blocks(sw, bar)
     p = ct.interconnect(
         blocks, inplist=["wd", "wk", "ws1", "ws2", "r", "d", "sig", "n", "nv", "u"],
         outlist=["zd", "zk", "zs1", "zs2", "zp", "zs", "zu", "e", "ed", "s"])

@@ -33,9 +33,9 @@ from testbed.scenarios import SCENARIOS, Scenario, Uncertainty
 from testbed.scenarios.overrides import apply_overrides
 from testbed.scenarios.regime import DEFAULT_REGIME, regime_name
 
-#: The controllers of Table IV.
-SWEEP_CONTROLLERS: tuple[str, ...] = ("ctc", "mpc", "hinf", "mu", "mu_cbf", "dsa_mu",
-                                      "dsa_mu_task")
+#: The controllers of Table IV (``mpc_torque``: the MPC of the torque level).
+SWEEP_CONTROLLERS: tuple[str, ...] = ("ctc", "mpc", "mpc_torque", "hinf", "mu", "mu_cbf",
+                                      "dsa_mu", "dsa_mu_task")
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,8 @@ from testbed.study.paper import DEGRADATION_RESOLUTION, PAPER_TABLE_IV, VALUE_TO
 DEGRADATION_ORDER: tuple[str, ...] = ("ctc", "mpc", "hinf", "mu", "mu_cbf", "dsa_mu")
 #: The designs whose robust stability Table IV states and whose mu the testbed can recompute.
 RS_DESIGNS: tuple[str, ...] = ("mu", "dsa_mu")
+#: A level's own member of a Table IV family: at the torque level the MPC is ``mpc_torque``.
+FAMILY: dict[str, str] = {"mpc_torque": "mpc"}
 
 
 def regime_inputs(sweep: Mapping[str, Any], regime: str,
@@ -33,16 +35,18 @@ def regime_inputs(sweep: Mapping[str, Any], regime: str,
     sweep : Mapping
         A :func:`~testbed.study.sweep.run_sweep` result (its ``rows``).
     regime : str
-        The regime (rows with ``point_regime == regime`` and ``foreign`` false count).
+        The regime (rows with ``point_regime == regime`` and ``foreign`` false count; a
+        level's own family member counts as the family, :data:`FAMILY`).
     rs : Mapping, optional
         {design: robust-stability mu peak [-]} of the regime's stored designs.
 
     """
     rows = [r for r in sweep["rows"] if r["point_regime"] == regime and not r["foreign"]
             and r["diverged"] == 0]
-    return {"regime": regime, "controllers": [r["controller"] for r in rows],
-            "mean": {r["controller"]: r["mean_pct"] for r in rows},
-            "worst": {r["controller"]: r["worst_corner_pct"] for r in rows},
+    names = [FAMILY.get(r["controller"], r["controller"]) for r in rows]
+    return {"regime": regime, "controllers": names,
+            "mean": {n: r["mean_pct"] for n, r in zip(names, rows, strict=True)},
+            "worst": {n: r["worst_corner_pct"] for n, r in zip(names, rows, strict=True)},
             "rs": dict(rs or {})}
 
 
