@@ -30,6 +30,7 @@ from controllers.base import Controller
 from controllers.baselines import StaticRepulsive
 from controllers.cbf import CBFFilter
 from controllers.governor import ReferenceGovernor
+from controllers.hocbf import HOCBFComputedTorque
 from controllers.lti import LTIController
 from controllers.mpc import MPC
 from controllers.torque_outer import InverseDynamics
@@ -47,7 +48,7 @@ def knob_name(controller: Controller) -> str | None:
         return "h_act" if SAFETY_GROUP in controller.spec.inputs else None
     if isinstance(controller, StaticRepulsive):
         return "h_act"
-    if isinstance(controller, CBFFilter | MPC):
+    if isinstance(controller, CBFFilter | MPC | HOCBFComputedTorque):
         return "d_m"
     if isinstance(controller, ReferenceGovernor):
         return "m"
@@ -63,7 +64,7 @@ def margin_of(controller: Controller) -> float | None:
         return None if params is None else float(params["activation_m"])
     if isinstance(controller, StaticRepulsive):
         return controller.activation_m
-    if isinstance(controller, CBFFilter | MPC):
+    if isinstance(controller, CBFFilter | MPC | HOCBFComputedTorque):
         return controller.distance_margin
     if isinstance(controller, ReferenceGovernor):
         return controller.margin
@@ -103,6 +104,6 @@ def with_margin(controller: Controller, margin: float) -> Controller:
         out.activation_m = float(margin)
     elif isinstance(out, ReferenceGovernor):
         out.margin = float(margin)
-    elif isinstance(out, CBFFilter | MPC):
+    elif isinstance(out, CBFFilter | MPC | HOCBFComputedTorque):
         out.distance_margin = float(margin)
     return out

@@ -95,8 +95,10 @@ def _makers(directory: Path) -> dict[str, Callable[[], Controller]]:
     if (directory / PREDICTION_MODEL_FILE).is_file():
         makers["mpc"] = functools.partial(_mpc, directory / PREDICTION_MODEL_FILE)
     if "mu" in makers and _velocity_level(directory / "mu.json"):
-        for name, aw in (("mu_cbf", "none"), ("mu_cbf_aw", "model_recovery"),
-                         ("mu_cbf_bc", "back_calculation")):
+        schemes: tuple[tuple[str, AntiWindup], ...] = (
+            ("mu_cbf", "none"), ("mu_cbf_aw", "model_recovery"),
+            ("mu_cbf_bc", "back_calculation"))
+        for name, aw in schemes:
             makers[name] = functools.partial(_mu_cbf, directory / "mu.npz", aw, name)
     return makers
 

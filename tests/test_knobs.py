@@ -15,7 +15,7 @@ from testbed.runner import simulate
 
 @pytest.mark.parametrize("name,knob", [("dsa_mu", "h_act"), ("pd_repulsive", "h_act"),
                                        ("pd_cbf", "d_m"), ("mu_cbf", "d_m"), ("mpc", "d_m"),
-                                       ("mu", None), ("ctc", None)])
+                                       ("ctc_hocbf", "d_m"), ("mu", None), ("ctc", None)])
 def test_each_controller_names_its_knob(name: str, knob: str | None) -> None:
     controller = make_controller(name)
     assert knob_name(controller) == knob
@@ -64,3 +64,17 @@ def test_name_at_margin_is_the_controller_with_its_knob_set() -> None:
         make_controller("mu_cbf@two")
     with pytest.raises(ControllerError, match="mu has no safety knob"):
         make_controller("mu@0.02")
+
+
+def test_the_high_order_cbf_margin_is_the_clearance_it_keeps_on_the_nominal_plant() -> None:
+    """`ctc_hocbf` on the torque-level `nominal` twin, exact belief: min h = d_m - 1.4 mm.
+
+    Measured: d_m 0 / 5 / 10 / 20 mm -> min h -1.36 / 3.62 / 8.61 / 18.59 mm: the same
+    1.4 mm undershoot at every margin (the class-K terms act on the held 1 ms torque).
+    """
+    from testbed.scenarios.resolve import resolve_scenario
+
+    scenario = resolve_scenario("nominal", sets=["actuation.level=torque", "duration=2.6"])
+    for d_m in (0.005, 0.02):
+        min_h = simulate(scenario, make_controller(f"ctc_hocbf@{d_m}"), 0).metrics["min_h_m"]
+        assert d_m - 2e-3 <= min_h <= d_m - 1e-3, (d_m, min_h)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import control as ct
 import numpy as np
+from numpy.typing import NDArray
 
 from testbed.arm.model import CONTROL_PERIOD_S, NominalArm
 from testbed.arm.reference import sample_trajectory
@@ -133,7 +134,8 @@ class FeedbackResidual:
     bound: float
 
 
-def feedback_residual(omega: Array, nominal: Array, responses: Array) -> FeedbackResidual:
+def feedback_residual(omega: Array, nominal: NDArray[np.complex128],
+                      responses: NDArray[np.complex128]) -> FeedbackResidual:
     """:class:`FeedbackResidual` of a family (``responses`` (K, F, 3, 3), ``nominal`` (F, 3, 3)).
 
     The split is the first grid frequency >= :data:`MASS_COVER_FROM`; E_i is member i's
