@@ -89,6 +89,11 @@ def degradation(scenario: Scenario, name: str, *, interior: int = 8, seed: int =
     if scenario.actuation.level == "torque" and template.command_level != "torque":
         raise TestbedError(f"{name!r} commands {template.command_level!r}: it cannot run at the "
                            f"torque level of {scenario.name!r}")
+    regime = design_regime(template)
+    if regime not in (None, DEFAULT_REGIME, regime_name(scenario)):
+        raise TestbedError(f"{name!r} was designed for regime {regime!r}: only the default "
+                           f"regime's designs stand in where a regime stores none "
+                           f"({regime_name(scenario)!r})")
     nominal = simulate(_with(scenario, Uncertainty(mode="none")), make_controller(resolved),
                        seed).metrics
     corner_rows = [simulate(_with(scenario, Uncertainty(mode="fixed", mass_scale=c,
