@@ -33,14 +33,14 @@ are :class:`~controllers.mpc.MPC`'s.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Literal
+from typing import Any
 
 import control
 import numpy as np
 
 from controllers.base import ControllerContext, Observation
 from controllers.batched import BatchPolicy, LoopedPolicy, copies
-from controllers.mpc import DEFAULT_DISTANCE_MARGIN, DEFAULT_SLACK_PENALTY, MPC
+from controllers.mpc import MPC
 from controllers.mpc_model import ROW_UPPER, Design, step_terms
 from controllers.mpc_unconstrained import unconstrained_plans
 from testbed.arm.types import Array, CommandLevel
@@ -88,45 +88,29 @@ class TorqueMPC(MPC):
     ----------
     model : control.StateSpace
         Discrete model a -> q with x = [x_v (3); q (3)], 1 ms (``acceleration.model.npz``).
-    horizon, control_horizon : int
-        Np and Nc [steps].
-    q_weight, r_weight, s_weight : float
-        Q [1/rad^2], R [s^4/rad^2] on a - qddot_d, S [s^4/rad^2] on a_j - a_{j-1}.
-    torque_fraction : float
-        rho in (0, 1]: the torque rows keep |M0 a + c0| <= rho tau_max [N m].
     accel_limit : float
         a_max > 0 [rad/s^2], the box on every planned acceleration.
-    distance_margin : float
-        d_m >= 0 [m] (the knob, as ``mpc``'s).
-    linearize, slack_penalty, name
-        As :class:`~controllers.mpc.MPC`'s.
+    **options
+        :class:`~controllers.mpc.MPC`'s keywords, with this level's defaults: ``horizon`` Np
+        and ``control_horizon`` Nc [steps] (40, 5), ``q_weight`` Q [1/rad^2], ``r_weight``
+        R [s^4/rad^2] on a - qddot_d and ``s_weight`` S [s^4/rad^2] on a_j - a_{j-1}
+        (1e4, 1e-3, 1e-4), ``torque_fraction`` rho (the torque rows keep
+        |M0 a + c0| <= rho tau_max [N m], 0.9), ``distance_margin`` d_m [m] (the knob, as
+        ``mpc``'s), ``linearize``, ``slack_penalty``, ``name``.
 
     """
 
     command_level: CommandLevel = "torque"  # type: ignore[assignment]  # MPC: "velocity"
 
-    def __init__(
-        self,
-        model: control.StateSpace,
-        *,
-        horizon: int = DEFAULT_NP,
-        control_horizon: int = DEFAULT_NC,
-        q_weight: float = DEFAULT_Q,
-        r_weight: float = DEFAULT_R,
-        s_weight: float = DEFAULT_S,
-        torque_fraction: float = DEFAULT_TORQUE_FRACTION,
-        accel_limit: float = DEFAULT_ACCEL_LIMIT,
-        distance_margin: float = DEFAULT_DISTANCE_MARGIN,
-        linearize: Literal["path", "current"] = "path",
-        slack_penalty: float = DEFAULT_SLACK_PENALTY,
-        name: str = "mpc_torque",
-    ) -> None:
+    def __init__(self, model: control.StateSpace, *, accel_limit: float = DEFAULT_ACCEL_LIMIT,
+                 **options: Any) -> None:
         if not (np.isfinite(accel_limit) and accel_limit > 0):
             raise ControllerError(f"accel_limit must be > 0 [rad/s^2], got {accel_limit!r}")
-        super().__init__(model, horizon=horizon, control_horizon=control_horizon,
-                         q_weight=q_weight, r_weight=r_weight, s_weight=s_weight,
-                         torque_fraction=torque_fraction, distance_margin=distance_margin,
-                         linearize=linearize, slack_penalty=slack_penalty, name=name)
+        defaults: dict[str, Any] = {
+            "horizon": DEFAULT_NP, "control_horizon": DEFAULT_NC, "q_weight": DEFAULT_Q,
+            "r_weight": DEFAULT_R, "s_weight": DEFAULT_S,
+            "torque_fraction": DEFAULT_TORQUE_FRACTION, "name": "mpc_torque"}
+        super().__init__(model, **(defaults | options))
         self.accel_limit = float(accel_limit)
 
     def reset(self, context: ControllerContext) -> None:
