@@ -9,8 +9,12 @@
 3. Full-scaling ``mussv`` against the split bound on structures with repeated blocks: time per
    frequency and tightness.
 4. ``dgk`` against complex D-K on the real-parameter plant: time and mixed mu.
+5. ``--arm`` (opt-in, tens of minutes on 2 shared cores): ``dgk`` on the torque-level arm
+   (:mod:`testbed.design.torque_mixed`) beside the complex-cover ``mu``: times, certified
+   mixed mu on the six-parameter structure, controller orders, the 8 corners' gridded gains.
+   ``--arm-only`` runs just that case.
 
-Usage: ``python scripts/bench/bench_robust.py [--repeats 5] [--musyn-repeats 3]``.
+Usage: ``python scripts/bench/bench_robust.py [--repeats 5] [--musyn-repeats 3] [--arm]``.
 """
 
 from __future__ import annotations
@@ -163,12 +167,35 @@ def bench_dgk() -> dict[str, float]:
             "dk_order": dk_res.K.nstates}
 
 
+def bench_dgk_arm() -> dict[str, float]:
+    """Complex-cover ``mu`` and ``dgk`` on ``paper_torque``'s arm (one run each)."""
+    from testbed.design.torque_mixed import corner_gains, design_pair
+    from testbed.scenarios import SCENARIOS
+
+    pair = design_pair(SCENARIOS.get("paper_torque"))
+    out = {f"{k}_mixed_mu": v for k, v in pair.mixed_mu.items()}
+    out.update({f"{k}_s": v for k, v in pair.seconds.items()})
+    out.update({f"{k}_order": float(d.K.nstates) for k, d in pair.designs.items()})
+    out["mu_complex_cover_mu"] = float(pair.designs["mu"].synthesis["mu_peak"])
+    for k, d in pair.designs.items():
+        _, gain = corner_gains(d.closed_loop if k == "mu_dgk" else
+                               pair.plant.P.lft(d.K, nu=pair.plant.ncon, ny=pair.plant.nmeas),
+                               pair.mass.ranks, 1.0, d.omega)
+        out[f"{k}_corner_gain_max"] = float(gain.max())
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--musyn-repeats", type=int, default=3)
+    parser.add_argument("--arm", action="store_true", help="also dgk on the torque-level arm")
+    parser.add_argument("--arm-only", action="store_true", help="only dgk on the arm")
     args = parser.parse_args()
     print(f"# machine: {os.cpu_count()} cores")
+    if args.arm_only:
+        _print_arm()
+        return
     m = bench_mussv(args.repeats)
     print("## mussv, 10x10 mixed structure, 200 frequencies "
           f"(median of {args.repeats})")
@@ -192,6 +219,13 @@ def main() -> None:
                        for k, v in row.items()))
     print("## dgk vs complex D-K, real-parameter plant")
     print(" ".join(f"{k}={v:.4g}" for k, v in bench_dgk().items()))
+    if args.arm:
+        _print_arm()
+
+
+def _print_arm() -> None:
+    print("## dgk vs the complex-cover mu, torque-level arm (paper_torque)")
+    print(" ".join(f"{k}={v:.4g}" for k, v in bench_dgk_arm().items()))
 
 
 if __name__ == "__main__":
