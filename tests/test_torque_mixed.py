@@ -142,13 +142,14 @@ def pair() -> tm.MixedDesigns:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: dgk 0.2207 against the cover design's 0.1976 "
-                   "on the same structure (grid); D-K on the mixed plant lands in a worse local "
-                   "optimum (0.2210) and D-G-K barely moves it (docs/robust-synthesis.md)")
 def test_dgk_lowers_the_mixed_mu_of_the_complex_cover_design(pair: tm.MixedDesigns) -> None:
-    """The issue's claim: on the parametric structure dgk's certified mu <= the cover design's."""
+    """The issue's claim: on the parametric structure dgk's certified mu <= the cover design's.
+
+    D-G-K starts from the cover design (its first iterate), so the best iterate is never worse;
+    both sit at the structure's floor 0.2 (w = inf, zero masses at delta = -5).
+    """
     print(pair.mixed_mu, pair.seconds, {k: d.K.nstates for k, d in pair.designs.items()})
-    assert pair.mixed_mu["mu_dgk"] <= pair.mixed_mu["mu"] < 1.0
+    assert 0.2 - 1e-6 <= pair.mixed_mu["mu_dgk"] <= pair.mixed_mu["mu"] + 1e-9 < 1.0
 
 
 @pytest.mark.slow
@@ -160,10 +161,10 @@ def test_the_gridded_corners_lie_under_the_mixed_mu_bound(pair: tm.MixedDesigns)
     """
     design = pair.designs["mu_dgk"]
     beta = pair.mixed_mu["mu_dgk"]
-    stable, gain = tm.corner_gains(design.closed_loop, pair.mass.ranks, 1.0 / beta,
-                                   design.omega)
+    radius = 0.99 / beta  # inside the bound: at 1/beta = 5 the corner delta = -5 has no mass
+    stable, gain = tm.corner_gains(design.closed_loop, pair.mass.ranks, radius, design.omega)
     print(f"beta {beta:.4f}: corner gains {gain.min():.4f}..{gain.max():.4f}")
-    assert stable.all() and gain.max() <= beta * (1 + 1e-6)  # measured 0.2161 <= 0.2207
+    assert stable.all() and gain.max() <= beta * (1 + 1e-6)  # robust performance at mu <= beta
     stable, gain = tm.corner_gains(design.closed_loop, pair.mass.ranks, 1.0, design.omega)
     assert stable.all() and gain.max() <= beta  # the scenarios' corners: 0.138
 

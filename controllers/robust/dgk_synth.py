@@ -44,12 +44,13 @@ _BETA_STEPS = 7  # bisection steps on beta per K step
 _MAX_BUMPS = 2  # G fits tried with 1.._MAX_BUMPS bumps per real channel
 _BETA_RAISES = 3  # tries of beta = 1.02, 1.07, 1.12 times the peak until one is feasible
 _FULL_BAND = 0.9  # full scalings where the split bound is within this factor of its peak
+_INF_OMEGA = 1e12  # the label of the w = inf point (the loop's D) [rad/s]
 
 
 def dgk(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructure | ArrayLike,
         omega: ArrayLike | None = None, max_iter: int = 5, *, fit_order: int = 2,
         verbose: bool = False, hinf_options: Mapping[str, Any] | None = None,
-        start: MusynResult | None = None) -> MusynResult:
+        start: MusynResult | control.StateSpace | None = None) -> MusynResult:
     """Mixed-mu synthesis by D-G-K iteration (module docstring).
 
     Long only because of its parameter docs (the body is 33 lines).
@@ -73,9 +74,10 @@ def dgk(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructure | Arra
         Print the progress table (``gamma`` column: the certified ``beta`` of each K).
     hinf_options : mapping, optional
         Extra keyword arguments of :func:`hinfsyn_verified`.
-    start : MusynResult, optional
+    start : MusynResult or control.StateSpace, optional
         The complex D-K design to start from (default: :func:`musyn` on the structure with
-        every real block made complex, on ``omega``).
+        every real block made complex, on ``omega``), or a stabilizing controller K (its
+        certificate is then unknown: ``gamma`` nan if it stays the best iterate).
 
     Returns
     -------
@@ -96,7 +98,8 @@ def dgk(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructure | Arra
         start = musyn(P, nmeas, ncon, cplx, omega=w, verbose=False, hinf_options=hinf_options)
     layout = channel_layout(structure)
     hopts = {"backoff": 1.0, **dict(hinf_options or {})}
-    k, cert = start.K, start.gamma
+    k, cert = (start, math.nan) if isinstance(start, control.StateSpace) else (start.K,
+                                                                              start.gamma)
     history: list[MusynIteration] = []
     best: tuple[float, control.StateSpace, int, float] | None = None
     if verbose:
@@ -125,17 +128,23 @@ def dgk(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructure | Arra
 
 def certified_mixed_mu(cl: control.StateSpace, structure: BlockStructure,
                        w: FloatArray) -> tuple[float, MuBounds]:
-    """Mixed mu peak of ``cl`` on ``w`` [rad/s]: split bound, full scalings near its peak.
+    """Mixed mu peak of ``cl`` on ``w`` [rad/s] and at w = inf: split bound, full near its peak.
 
     At every grid point the smaller of the two upper bounds (both valid) counts; the full
-    LMI runs only where the split bound is within ``_FULL_BAND`` of its peak.
+    LMI runs only where the split bound is within ``_FULL_BAND`` of its peak. The loop's
+    feedthrough D is the response at infinite frequency, where a grid never reaches: a
+    structure whose parameters can cancel the plant's gain has its mu set there (the arm's
+    masses at delta = -5: mu 0.2 at every controller, docs/robust-synthesis.md).
     """
     bounds = mussv(freqresp_batch(cl, w), structure, w, scalings="split")
     near = np.flatnonzero(np.asarray(bounds.upper) >= _FULL_BAND * bounds.peak)
     full = mussv(freqresp_batch(cl, w[near]), structure, w[near], scalings="full")
     upper = np.array(bounds.upper, dtype=float)
     upper[near] = np.minimum(upper[near], np.asarray(full.upper))
-    return float(np.max(upper)), bounds
+    static = np.asarray(cl.D, dtype=complex)[None]
+    at_inf = min(float(mussv(static, structure, np.array([_INF_OMEGA]), scalings=kind).peak)
+                 for kind in ("split", "full"))
+    return max(float(np.max(upper)), at_inf), bounds
 
 
 def scaled_mixed_plant(p: control.StateSpace, dfits: list[control.StateSpace],
@@ -191,7 +200,7 @@ def _fits(p: control.StateSpace, k: control.StateSpace, structure: BlockStructur
             gfits = {j: fit_g(young_g(d[:, j], g[:, j], peak), w, weight, nb) for j in real_cols}
             gsys = {j: g_systems(f) for j, f in gfits.items()}
             nu = hinf_norm(scaled_mixed_plant(p, dsys, gsys, layout, peak).lft(
-                k, nu=k.ninputs, ny=k.noutputs))[0]
+                k, nu=k.noutputs, ny=k.ninputs))[0]  # nu: K outputs (controls)
             if best is None or nu < best[2]:
                 best = (dsys, gfits, nu)
     assert best is not None

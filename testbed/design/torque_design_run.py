@@ -115,10 +115,10 @@ def synthesize_torque_design(name: str, ctx: DesignContext, transform: Array,
                     best_iteration=res.best_iteration,
                     history=[dataclasses.asdict(it) for it in res.history])
     info["seconds"] = time.perf_counter() - start
-    return _design(name, ctx, gp, k, omega, transform, w, info)
+    return design_record(name, ctx, gp, k, omega, transform, w, info)
 
 
-def _design(name: str, ctx: DesignContext, gp: GeneralizedPlant, k: ct.StateSpace,
+def design_record(name: str, ctx: DesignContext, gp: GeneralizedPlant, k: ct.StateSpace,
             omega: Array, transform: Array, w: TorqueWeights, info: dict[str, Any]) -> Design:
     inputs: tuple[str, ...] = ("tracking_error", "velocity_error")
     params: dict[str, dict[str, float]] = {}

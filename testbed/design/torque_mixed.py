@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from controllers.lti_spec import LTISpec
-from controllers.robust import dgk, musyn
+from controllers.robust import dgk
 from controllers.robust.blocks import BlockStructure
 from controllers.robust.dgk_synth import certified_mixed_mu
 from controllers.robust.dk_analysis import default_omega
@@ -37,7 +37,7 @@ from testbed.arm.reference import sample_trajectory
 from testbed.arm.types import Array
 from testbed.design.designs import Design
 from testbed.design.plants import GeneralizedPlant, vec
-from testbed.design.torque_design_run import FIT_ORDER, MAX_ITER, _design, synthesize_torque_design
+from testbed.design.torque_design_run import design_record, synthesize_torque_design
 from testbed.design.torque_designs import TorqueWeights, disturbance_bound, torque_tracking
 from testbed.design.torque_synthesis import prepare_torque
 from testbed.runner import simulate
@@ -214,7 +214,7 @@ class MixedDesigns:
     """The complex-cover ``mu`` and ``mu_dgk`` (D-G-K on :func:`mixed_tracking` at q0).
 
     ``mixed_mu``: certified mixed mu on ``plant.blk`` (``mu_dgk``'s grid); ``seconds`` [s]:
-    ``mu``, ``start`` (D-K, the real scalars made complex, unrepeated), ``dgk`` after it.
+    ``mu`` (the cover design's D-K), ``dgk`` (D-G-K started from it).
     """
 
     plant: GeneralizedPlant
@@ -237,38 +237,20 @@ def design_pair(scenario: Scenario, max_iter: int = DGK_ITER) -> MixedDesigns:
     t0 = time.perf_counter()
     cover = synthesize_torque_design("mu", ctx, transform, residual, verbose=False)
     t1 = time.perf_counter()
-    (sq, blk), omega = _square(gp), np.asarray(default_omega(gp.P))[::GRID_STRIDE]
-    unrepeated = [[1, 0]] * sum(pm.ranks) + blk[len(pm.ranks):]  # full LMIs avoided in D-K
-    start = musyn(sq, gp.nmeas, gp.nmeas, unrepeated, omega=omega, max_iter=MAX_ITER,
-                  fit_order=FIT_ORDER)
+    omega = np.asarray(default_omega(gp.P))[::GRID_STRIDE]
+    res = dgk(gp.P, gp.nmeas, gp.ncon, gp.blk, omega=omega, start=cover.K, fit_order=2,
+              max_iter=max_iter)  # the cover design is the first iterate
     t2 = time.perf_counter()
-    res = dgk(sq, gp.nmeas, gp.nmeas, blk, omega=start.omega, start=start, fit_order=2,
-              max_iter=max_iter)
-    t3 = time.perf_counter()
-    k, w_mu = res.K[:gp.ncon, :], np.asarray(res.omega)  # the dummy controls dropped
+    k, w_mu = res.K, np.asarray(res.omega)
     mu = {n: certified_mixed_mu(gp.P.lft(c, nu=gp.ncon, ny=gp.nmeas),
                                 BlockStructure.from_blk(gp.blk), w_mu)[0]
           for n, c in (("mu", cover.K), ("mu_dgk", k))}
-    info = {"design": "mu_dgk", "method": "dgk (D-G-K) from musyn", "blk": gp.blk,
-            "mu_peak": mu["mu_dgk"], "gamma": res.gamma, "start_mu_peak": start.mu_peak,
-            "q0": pm.q.tolist(), "seconds": t3 - t1}
-    mixed = _design("mu_dgk", ctx, gp, k, w_mu, transform, w, info)
+    info = {"design": "mu_dgk", "method": "dgk (D-G-K) from the complex-cover mu",
+            "blk": gp.blk, "mu_peak": mu["mu_dgk"], "gamma": res.gamma,
+            "best_iteration": res.best_iteration, "q0": pm.q.tolist(), "seconds": t2 - t1}
+    mixed = design_record("mu_dgk", ctx, gp, k, w_mu, transform, w, info)
     return MixedDesigns(plant=gp, mass=pm, designs={"mu": cover, "mu_dgk": mixed}, mixed_mu=mu,
-                        seconds={"mu": t1 - t0, "start": t2 - t1, "dgk": t3 - t2})
-
-
-def _square(gp: GeneralizedPlant, eps: float = 1e-3) -> tuple[ct.StateSpace, list[list[int]]]:
-    """gp.P with nmeas - ncon dummy controls u2, seen only in a new performance output eps u2.
-
-    ``dgk_synth._fits`` closes K with ``lft(k, nu=k.ninputs, ny=k.noutputs)``, right only when
-    nmeas = ncon. Dropping u2 from the designed K removes perf outputs: mu does not rise.
-    """
-    p, extra, ny = gp.P, gp.nmeas - gp.ncon, gp.nmeas
-    nz, m, b = p.noutputs - ny, p.ninputs, np.hstack([p.B, np.zeros((p.nstates, extra))])
-    c = np.vstack([p.C[:nz], np.zeros((extra, p.nstates)), p.C[nz:]])
-    d = np.block([[p.D[:nz], np.zeros((nz, extra))],
-                  [np.zeros((extra, m)), eps * np.eye(extra)], [p.D[nz:], np.zeros((ny, extra))]])
-    return ct.ss(p.A, b, c, d), gp.blk[:-1] + [[gp.blk[-1][0], gp.blk[-1][1] + extra]]
+                        seconds={"mu": t1 - t0, "dgk": t2 - t1})
 
 
 def corner_gains(cl: ct.StateSpace, ranks: Sequence[int], radius: float, omega: Array

@@ -9,6 +9,7 @@ bounds: for real ``delta`` on a grid, ``mu >= 1/t`` as soon as
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 
@@ -78,3 +79,39 @@ def test_gridded_worst_case_agrees_with_the_bounds(designs, which: int) -> None:
     grid = _gridded_mu(m)
     assert grid <= b.upper[k] * (1 + 1e-6)  # a grid point is one structured Delta
     assert grid >= b.lower[k] * 0.98  # and the grid reaches the certified lower bound
+
+
+def test_dgk_with_more_measurements_than_controls() -> None:
+    """nmeas = 2, ncon = 1: the plant measures y twice (the second copy with a little noise).
+
+    The D and G fits close the loop with K's outputs as controls; with the sides swapped (the
+    bug this pins) the fit step built a wrong loop whenever nmeas != ncon. The extra
+    measurement adds no information, so the result matches the square problem's.
+    """
+    p = real_parameter_plant()
+    n_x = p.nstates
+    b, c, d = np.asarray(p.B), np.asarray(p.C), np.asarray(p.D)
+    # inputs [w_delta (2), w (1), n2 (1), u (1)]; outputs [z_delta (2), z (2), y, y + 1e-3 n2]
+    b_aug = np.hstack([b[:, :3], np.zeros((n_x, 1)), b[:, 3:]])
+    d_aug = np.hstack([d[:, :3], np.zeros((d.shape[0], 1)), d[:, 3:]])
+    y2 = np.hstack([d_aug[-1:, :3], [[1e-3]], d_aug[-1:, 4:]])
+    p_aug = control.ss(p.A, b_aug, np.vstack([c, c[-1:]]), np.vstack([d_aug, y2]))
+    blk = [[-1, 0], [-1, 0], [2, 2]]
+    square = dgk(p, 1, 1, REAL_PARAMETER_BLK, max_iter=2, fit_order=1)
+    wide = dgk(p_aug, 2, 1, blk, omega=square.omega, max_iter=2, fit_order=1)
+    assert wide.K.ninputs == 2 and wide.K.noutputs == 1
+    assert is_stable(p_aug.lft(wide.K, nu=1, ny=2))
+    assert wide.mu_peak == pytest.approx(square.mu_peak, rel=0.05)
+
+
+def test_dgk_started_from_a_controller_never_ends_above_it(designs) -> None:
+    """start = K: K is the first iterate, so the best iterate's mixed mu is at most K's."""
+    dk_res, _ = designs
+    p = real_parameter_plant()
+    res = dgk(p, 1, 1, REAL_PARAMETER_BLK, omega=dk_res.omega, fit_order=1, start=dk_res.K,
+              max_iter=2)
+    structure = BlockStructure.from_blk(REAL_PARAMETER_BLK)
+    k_mu, _ = certified_mixed_mu(p.lft(dk_res.K, nu=1, ny=1), structure,
+                                 np.asarray(dk_res.omega))
+    assert res.mu_peak <= k_mu + 1e-9
+    assert is_stable(p.lft(res.K, nu=1, ny=1))
