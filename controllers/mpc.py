@@ -1,10 +1,10 @@
 """Linear MPC on the identified outer-loop model, solved with proxsuite's dense ProxQP.
 
-Model (identified on the nominal arm at synthesis, stored as ``outer_loop.model.npz`` beside the
-synthesized controllers; :func:`load_prediction_model`): x = [x_s; q],
-x+ = A x + B u, q = C x, 1 ms. The servo modes x_s are propagated open loop (A_s is stable,
-spectral radius ~0.7 per ms, started at the steady state of the measured velocity); the q part
-is the measured q at every step. Decision U = (u_0, ..., u_{Nc-1}); u_j = u_{Nc-1} for j >= Nc.
+Model (identified on the nominal arm at synthesis, ``outer_loop.model.npz``,
+:func:`load_prediction_model`): x = [x_s; q], x+ = A x + B u, q = C x, 1 ms. The servo modes
+x_s are propagated open loop (A_s stable, spectral radius ~0.7 per ms, started at the steady
+state of the measured velocity); the q part is the measured q at every step. Decision
+U = (u_0, ..., u_{Nc-1}); u_j = u_{Nc-1} for j >= Nc.
 
     min  sum_{j=1..Np} ||q_j - q_d,k+j||^2_Q + sum_{j=0..Np-1} ||u_j - qdot_d,k+j||^2_R
          + sum_{j=0..Nc-1} ||u_j - u_{j-1}||^2_S                    (u_{-1}: last command)
@@ -12,17 +12,14 @@ is the measured q at every step. Decision U = (u_0, ..., u_{Nc-1}); u_j = u_{Nc-
          |u_0 - qdot_k| <= rho tau_max / kv,  |u_j - d_{j-1}| <= rho tau_max / kv,  j < Nc
          h(qbar_j) + grad h(qbar_j) . (q_j - qbar_j) >= d_m,           j = 1..Np
 
-The deviation rows keep the servo torque kv (u - qdot) inside its limit (exact at j = 0 with the
-measured qdot; for j >= 1 the predicted mean velocity d_{j-1} = (q_j - q_{j-1})/dt stands in for
-qdot). qbar is the predicted path of the previous plan shifted by one step (``linearize="path"``)
-or the current q (``"current"``); either way h is re-linearized every step.
+The deviation rows keep the servo torque kv (u - qdot) in its limit (exact at j = 0; for j >= 1
+the predicted d_{j-1} = (q_j - q_{j-1})/dt stands in for qdot). qbar: the previous plan's path
+shifted by one step (``linearize="path"``) or the current q (``"current"``), every step.
 
-A step whose unconstrained optimum satisfies every row takes it without a solver (it is then the
-exact solution; ``controllers/mpc_unconstrained.py``). Infeasible or unsolved QP: the same QP
-with one slack s >= 0 on all obstacle rows and the exact penalty rho_s s in the cost (equal to
-the hard solution whenever that one exists and rho_s exceeds the sum of its multipliers); if
-that fails too, the previous plan shifted and clipped to the hard input bounds. Every case is
-counted in :attr:`MPC.stats`.
+A feasible unconstrained optimum is taken without a solver (it is then exact;
+``controllers/mpc_unconstrained.py``). Infeasible or unsolved QP: one slack s >= 0 on the
+obstacle rows with the exact penalty rho_s s (the hard solution whenever that exists and rho_s
+exceeds its multipliers' sum); then the previous plan shifted and clipped. :attr:`MPC.stats`.
 """
 
 from __future__ import annotations
@@ -113,15 +110,11 @@ class MPC(Controller):
         if not (1 <= control_horizon <= horizon):
             raise ControllerError(f"need 1 <= Nc <= Np, got Nc={control_horizon}, Np={horizon}")
         if min(q_weight, r_weight, slack_penalty) <= 0 or s_weight < 0:
-            raise ControllerError(
-                f"weights must be positive (S >= 0), got Q={q_weight}, R={r_weight}, "
-                f"S={s_weight}, slack={slack_penalty}"
-            )
+            raise ControllerError(f"weights must be positive (S >= 0), got Q={q_weight}, "
+                                  f"R={r_weight}, S={s_weight}, slack={slack_penalty}")
         if not 0 < torque_fraction <= 1 or distance_margin < 0:
-            raise ControllerError(
-                f"need 0 < torque_fraction <= 1 and distance_margin >= 0, got "
-                f"{torque_fraction}, {distance_margin}"
-            )
+            raise ControllerError(f"need 0 < torque_fraction <= 1 and distance_margin >= 0, "
+                                  f"got {torque_fraction}, {distance_margin}")
         if linearize not in ("path", "current"):
             raise ControllerError(f"linearize must be 'path' or 'current', got {linearize!r}")
         if task_scale is not None and not (len(task_scale) == 3 and min(task_scale) > 0):
@@ -180,7 +173,6 @@ class MPC(Controller):
         self._ls, self._us = np.append(self._l, 0.0), np.append(self._u, ROW_UPPER)
         self._qp_soft = dense_qp(h_soft, self._csoft, self._ls, self._us)
 
-    # ---- per step -----------------------------------------------------------------------
     def step(self, obs: Observation) -> Array:
         """Velocity command u_0 [rad/s] of the optimal plan."""
         ctx = self._ctx
@@ -191,22 +183,27 @@ class MPC(Controller):
             self._x_s, self._u_prev, self._plan = start_state(d, qdot)
         terms = step_terms(d, ctx.barrier, obs.k, self._x_s, obs.q[None], qdot, self._plan,
                            self._u_prev)
-        plans, feasible = unconstrained_plans(d, terms)
-        if feasible[0]:
-            self._plan[0] = self.accept_unconstrained(plans[0])
-        else:
-            self.load_qp(terms, 0)
-            self.qp.solve()
-            self._plan[0] = self.finish_qp(terms, 0, obs.qdot)
+        shortcut = self.plan_one(terms, obs.qdot)
         u0 = self._plan[:, :3]
         scale = terms.scale[0]
         self.last = {"x0": terms.x0[0], "plan": self._plan[0].copy(), "g": terms.g[0],
-                     "terms": terms, "unconstrained": bool(feasible[0]), "lin_q": terms.lin_q[0],
+                     "terms": terms, "unconstrained": shortcut, "lin_q": terms.lin_q[0],
                      "h_bar": terms.h_bar[0], "grad": terms.grad[0],
                      "rows": terms.rows[0] * scale[:, None], "lower": terms.lower_obs[0] * scale}
         self._x_s = advance_servo(d, self._x_s, u0)
         self._u_prev = u0.copy()
         return self._u_prev[0]
+
+    def plan_one(self, terms: StepTerms, qdot: Array) -> bool:
+        """The plan of one run: the exact unconstrained one where feasible (True), else the QP."""
+        plans, feasible = unconstrained_plans(self.design, terms)
+        if feasible[0]:
+            self._plan[0] = self.accept_unconstrained(plans[0])
+        else:
+            self.load_qp(terms, 0)
+            self.qp.solve()
+            self._plan[0] = self.finish_qp(terms, 0, qdot)
+        return bool(feasible[0])
 
     def load_qp(self, terms: StepTerms, i: int) -> None:
         """Write run i's rows of ``terms`` into the hard QP and warm-start it (solve next).

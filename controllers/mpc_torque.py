@@ -42,7 +42,6 @@ from controllers.base import ControllerContext, Observation
 from controllers.batched import BatchPolicy, LoopedPolicy, copies
 from controllers.mpc import MPC
 from controllers.mpc_model import ROW_UPPER, Design, step_terms
-from controllers.mpc_unconstrained import unconstrained_plans
 from testbed.arm.types import Array, CommandLevel
 from testbed.errors import ControllerError
 
@@ -151,15 +150,9 @@ class TorqueMPC(MPC):
         n_c = self.n_c
         terms = terms._replace(lower_dev=np.tile(-self._tau_max - bias, (1, n_c)),
                                upper_dev=np.tile(self._tau_max - bias, (1, n_c)))
-        plans, feasible = unconstrained_plans(d, terms)
-        if feasible[0]:
-            self._plan[0] = self.accept_unconstrained(plans[0])
-        else:
-            self.load_qp(terms, 0)
-            self.qp.solve()
-            self._plan[0] = self.finish_qp(terms, 0, obs.qdot)
+        shortcut = self.plan_one(terms, obs.qdot)
         self._u_prev = self._plan[:, :3].copy()
-        self.last = self._last(terms, bool(feasible[0]))
+        self.last = self._last(terms, shortcut)
         return np.asarray(mass @ self._u_prev[0] + bias, dtype=float)
 
     def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
