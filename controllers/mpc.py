@@ -185,11 +185,7 @@ class MPC(Controller):
                            self._u_prev)
         shortcut = self.plan_one(terms, obs.qdot)
         u0 = self._plan[:, :3]
-        scale = terms.scale[0]
-        self.last = {"x0": terms.x0[0], "plan": self._plan[0].copy(), "g": terms.g[0],
-                     "terms": terms, "unconstrained": shortcut, "lin_q": terms.lin_q[0],
-                     "h_bar": terms.h_bar[0], "grad": terms.grad[0],
-                     "rows": terms.rows[0] * scale[:, None], "lower": terms.lower_obs[0] * scale}
+        self.last = terms.record(self._plan[0], shortcut)
         self._x_s = advance_servo(d, self._x_s, u0)
         self._u_prev = u0.copy()
         return self._u_prev[0]

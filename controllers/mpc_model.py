@@ -212,6 +212,14 @@ class StepTerms(NamedTuple):
     g: Array
     hess: Array | None = None
 
+    def record(self, plan: Array, unconstrained: bool) -> dict[str, Any]:
+        """Run 0 of this step as ``MPC.last`` keeps it: x0, plan, linearization, obstacle rows."""
+        scale = self.scale[0]
+        return {"x0": self.x0[0], "plan": plan.copy(), "g": self.g[0], "terms": self,
+                "unconstrained": unconstrained, "lin_q": self.lin_q[0], "h_bar": self.h_bar[0],
+                "grad": self.grad[0], "rows": self.rows[0] * scale[:, None],
+                "lower": self.lower_obs[0] * scale}
+
 
 def obstacle_rows(d: Design, grad: Array) -> tuple[Array, Array]:
     """Unit-norm rows grad_j^T G_j / s_j (..., Np, n) and their norms s_j [m per rad/s]."""

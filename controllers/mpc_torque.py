@@ -152,7 +152,7 @@ class TorqueMPC(MPC):
                                upper_dev=np.tile(self._tau_max - bias, (1, n_c)))
         shortcut = self.plan_one(terms, obs.qdot)
         self._u_prev = self._plan[:, :3].copy()
-        self.last = self._last(terms, shortcut)
+        self.last = terms.record(self._plan[0], shortcut)
         return np.asarray(mass @ self._u_prev[0] + bias, dtype=float)
 
     def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
@@ -163,11 +163,3 @@ class TorqueMPC(MPC):
         controller measures x_v and turns a_0 into a torque through M0(q) per run.
         """
         return LoopedPolicy([copies(self)() for _ in range(n)])
-
-    def _last(self, terms: Any, unconstrained: bool) -> dict[str, Any]:
-        """What the step used (as :attr:`MPC.last`): x0, plan, linearization, obstacle rows."""
-        scale = terms.scale[0]
-        return {"x0": terms.x0[0], "plan": self._plan[0].copy(), "g": terms.g[0],
-                "terms": terms, "unconstrained": unconstrained, "lin_q": terms.lin_q[0],
-                "h_bar": terms.h_bar[0], "grad": terms.grad[0],
-                "rows": terms.rows[0] * scale[:, None], "lower": terms.lower_obs[0] * scale}
