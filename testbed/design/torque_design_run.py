@@ -23,7 +23,14 @@ from controllers.robust.lft import lft_lower
 from controllers.torque_outer import TRANSFORM_KEY
 from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.types import Array
-from testbed.design.designs import ACTIVATION_M, Design, DesignConfig, DesignContext, jsonable
+from testbed.design.designs import (
+    ACTIVATION_M,
+    SAFETY_SIGNAL_DESIGNS,
+    Design,
+    DesignConfig,
+    DesignContext,
+    jsonable,
+)
 from testbed.design.plants import GeneralizedPlant, SafetyWeights
 from testbed.design.task import task_map
 from testbed.design.torque_designs import (
@@ -55,7 +62,7 @@ ACTIVATION: dict[str, float] = {"dsa_mu": ACTIVATION_M, "dsa_mu_task": 0.035}
 def default_weights(name: str) -> TorqueWeights:
     """The torque-level specification of design ``name`` (``dsa_mu``: :data:`DSA_BANDWIDTH`)."""
     w = TorqueWeights()
-    if name not in ("dsa_mu", "dsa_mu_task"):
+    if name not in SAFETY_SIGNAL_DESIGNS:
         return w
     return dataclasses.replace(w, tracking=dataclasses.replace(w.tracking,
                                                                bandwidth=DSA_BANDWIDTH))
@@ -78,7 +85,7 @@ def torque_plant(name: str, ctx: DesignContext, w: TorqueWeights, d_gain: float,
         return torque_performance(ctx.plant, w, d_gain)
     if name == "mu":
         return torque_tracking(ctx.plant, ctx.cover_weight, w, d_gain, feedback)
-    if name in ("dsa_mu", "dsa_mu_task"):
+    if name in SAFETY_SIGNAL_DESIGNS:
         task = task_map(ctx.barrier.q) if name == "dsa_mu_task" else None
         return torque_safety(ctx.plant, ctx.cover_weight, w, d_gain, feedback, dsa_safety(ctx),
                              ctx.barrier, task)
@@ -119,10 +126,15 @@ def synthesize_torque_design(name: str, ctx: DesignContext, transform: Array,
 
 
 def design_record(name: str, ctx: DesignContext, gp: GeneralizedPlant, k: ct.StateSpace,
-            omega: Array, transform: Array, w: TorqueWeights, info: dict[str, Any]) -> Design:
+                  omega: Array, transform: Array, w: TorqueWeights, info: dict[str, Any]
+                  ) -> Design:
+    """The torque design ``name`` of the continuous K on ``gp``: Tustin at 1 kHz, its sidecar.
+
+    ``info`` (the synthesis record) gets the weights, the cover, T and the output law.
+    """
     inputs: tuple[str, ...] = ("tracking_error", "velocity_error")
     params: dict[str, dict[str, float]] = {}
-    if name in ("dsa_mu", "dsa_mu_task"):
+    if name in SAFETY_SIGNAL_DESIGNS:
         inputs += ("safety_signal",)
         params = {"safety_signal": {"activation_m": ACTIVATION[name]}}
         info["safety_weights"] = jsonable(dataclasses.asdict(dsa_safety(ctx)))
