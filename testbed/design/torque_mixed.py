@@ -32,7 +32,7 @@ from controllers.robust.dk_analysis import default_omega
 from controllers.robust.freqresp import freqresp_batch
 from controllers.robust.lft import UncertainSystem, UReal, lft_upper, pull_delta
 from controllers.torque_outer import lti_controller
-from testbed.arm.model import CONTROL_PERIOD_S, LINKS, NominalArm
+from testbed.arm.model import CONTROL_PERIOD_S, NominalArm
 from testbed.arm.reference import sample_trajectory
 from testbed.arm.types import Array
 from testbed.design.designs import Design
@@ -41,7 +41,7 @@ from testbed.design.torque_design_run import design_record, synthesize_torque_de
 from testbed.design.torque_designs import TorqueWeights, disturbance_bound, torque_tracking
 from testbed.design.torque_synthesis import prepare_torque
 from testbed.runner import simulate
-from testbed.runner.plant import nominal_arm_model
+from testbed.runner.plant import nominal_arm_model, scale_links
 from testbed.scenarios import Scenario, Uncertainty
 
 #: The six uncertain link parameters, in BLK order.
@@ -59,10 +59,7 @@ def scaled_arm(scenario: Scenario, mass_scale: Sequence[float] | Array,
                inertia_scale: Sequence[float] | Array) -> NominalArm:
     """The nominal arm with link masses and inertias scaled as ``make_plant`` scales them."""
     arm = NominalArm(nominal_arm_model(scenario))
-    for i, link in enumerate(LINKS):
-        body = arm.model.body(link)
-        body.mass[:] = body.mass * mass_scale[i]
-        body.inertia[:] = body.inertia * inertia_scale[i]
+    scale_links(arm.model, mass_scale, inertia_scale)
     return arm
 
 

@@ -74,6 +74,15 @@ def compile_scene(scenario: Scenario) -> mujoco.MjModel:
     return model
 
 
+def scale_links(model: mujoco.MjModel, mass_scale: Sequence[float] | Array,
+                inertia_scale: Sequence[float] | Array) -> None:
+    """Scale the masses and diagonal rotational inertias of links 1..3 of ``model`` in place."""
+    for i, link in enumerate(LINKS):
+        body = model.body(link)
+        body.mass[:] = body.mass * mass_scale[i]
+        body.inertia[:] = body.inertia * inertia_scale[i]
+
+
 def make_plant(
     scenario: Scenario, realization: Realization, level: CommandLevel
 ) -> mujoco.MjModel:
@@ -85,10 +94,7 @@ def make_plant(
     a velocity-level controller is refused (ModelError).
     """
     model = copy.deepcopy(compile_scene(scenario))
-    for i, link in enumerate(LINKS):
-        body = model.body(link)
-        body.mass[:] = body.mass * realization.mass_scale[i]
-        body.inertia[:] = body.inertia * realization.inertia_scale[i]
+    scale_links(model, realization.mass_scale, realization.inertia_scale)
     set_command_level(model, _checked_level(scenario, level))
     set_servo_gains(model, scenario.actuation.kv_scale)
     limits = np.asarray(scenario.actuation.torque_limits)
