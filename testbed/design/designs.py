@@ -41,6 +41,7 @@ from testbed.design.plants import (
     safety_augmented,
     safety_augmented_literal,
 )
+from testbed.design.records import cover_record, dk_record
 from testbed.design.task import TaskDesignConfig, task_map, task_safety_plant
 from testbed.design.task_checks import finish_task
 from testbed.design.uncertainty import (
@@ -166,9 +167,7 @@ def synthesize(name: str, ctx: DesignContext, cfg: DesignConfig | None = None,
         params = {"safety_signal": {"activation_m": h_act}}
     info.update(
         weights=jsonable(weights),
-        cover={"num": ctx.cover_weight.num[0][0].tolist(),
-               "den": ctx.cover_weight.den[0][0].tolist(), "order": ctx.cover.order,
-               "side": ctx.cover.side},
+        cover=cover_record(ctx.cover),
         barrier={"gradient": ctx.barrier.gradient.tolist(),
                  "direction": ctx.barrier.direction.tolist(), "q": ctx.barrier.q.tolist(),
                  "h": ctx.barrier.h},
@@ -206,10 +205,7 @@ def _synthesis_step(name: str, gp: GeneralizedPlant, cfg: DesignConfig, info: di
                  max_iter=task.max_iter if task else cfg.max_iter,
                  fit_order=task.fit_order if task else cfg.fit_order, verbose=verbose)
     info.update(method="musyn (D-K, sb10fd K step, ab13md D step, sb10yd fits)",
-                gamma=mres.gamma, mu_peak=mres.mu_peak,
-                mu_lower_peak=float(np.max(mres.bounds.lower)),
-                best_iteration=mres.best_iteration,
-                history=[dataclasses.asdict(it) for it in mres.history])
+                **dk_record(mres))
     return mres.K, np.asarray(mres.omega)
 
 

@@ -32,6 +32,7 @@ from testbed.design.designs import (
     jsonable,
 )
 from testbed.design.plants import GeneralizedPlant, SafetyWeights
+from testbed.design.records import cover_record, dk_record
 from testbed.design.task import task_map
 from testbed.design.torque_designs import (
     FeedbackResidual,
@@ -117,10 +118,7 @@ def synthesize_torque_design(name: str, ctx: DesignContext, transform: Array,
         res = musyn(gp.P, gp.nmeas, gp.ncon, gp.blk, max_iter=MAX_ITER, fit_order=FIT_ORDER,
                     verbose=verbose)
         k, omega = res.K, np.asarray(res.omega)
-        info.update(method="musyn (D-K)", gamma=res.gamma, mu_peak=res.mu_peak,
-                    mu_lower_peak=float(np.max(res.bounds.lower)),
-                    best_iteration=res.best_iteration,
-                    history=[dataclasses.asdict(it) for it in res.history])
+        info.update(method="musyn (D-K)", **dk_record(res))
     info["seconds"] = time.perf_counter() - start
     return design_record(name, ctx, gp, k, omega, transform, w, info)
 
@@ -140,9 +138,7 @@ def design_record(name: str, ctx: DesignContext, gp: GeneralizedPlant, k: ct.Sta
         info["safety_weights"] = jsonable(dataclasses.asdict(dsa_safety(ctx)))
     info.update(
         weights=jsonable(dataclasses.asdict(w)), continuous_order=int(k.nstates),
-        cover={"num": ctx.cover_weight.num[0][0].tolist(),
-               "den": ctx.cover_weight.den[0][0].tolist(), "order": ctx.cover.order,
-               "side": ctx.cover.side},
+        cover=cover_record(ctx.cover),
         discretization=f"Tustin (bilinear), dt = {CONTROL_PERIOD_S} s",
         **{TRANSFORM_KEY: np.asarray(transform).tolist()},
         output="u; tau = M0(q) (qddot_d + T u) + c0(q, qdot), T = acceleration_transform "
