@@ -51,6 +51,11 @@ class VelocityPD(Controller):
         return BatchedPD(self.name, self.kp)
 
 
+def ctc_acceleration(obs: Observation, kp: float, kd: float) -> Array:
+    """Computed torque's outer loop qddot_d + kd (qdot_d - qdot) + kp (q_d - q) [rad/s^2]."""
+    return obs.qddot_d + kd * (obs.qdot_d - obs.qdot) + kp * (obs.q_d - obs.q)
+
+
 class ComputedTorque(Controller):
     """Computed-torque control on the nominal model.
 
@@ -80,13 +85,16 @@ class ComputedTorque(Controller):
         """Keep the nominal model of the context."""
         self._context = context
 
+    def acceleration(self, obs: Observation) -> Array:
+        """The outer-loop law qddot_d + Kd edot + Kp e [rad/s^2] (:func:`ctc_acceleration`)."""
+        return ctc_acceleration(obs, self.kp, self.kd)
+
     def step(self, obs: Observation) -> Array:
         """Joint torque [N m]."""
         if self._context is None:
             raise ControllerError("ComputedTorque.step called before reset")
         mass, bias = self._context.nominal.dynamics(obs.q, obs.qdot)
-        accel = obs.qddot_d + self.kd * (obs.qdot_d - obs.qdot) + self.kp * (obs.q_d - obs.q)
-        return mass @ accel + bias
+        return mass @ self.acceleration(obs) + bias
 
     def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
         """The same law for n runs at once (:class:`controllers.batched.BatchedCTC`)."""

@@ -91,5 +91,4 @@ class HOCBFComputedTorque(ComputedTorque):
         if self._context is None:
             raise ControllerError(f"{self.name}.step called before reset")
         mass, bias = self._context.nominal.dynamics(obs.q, obs.qdot)
-        a_nom = obs.qddot_d + self.kd * (obs.qdot_d - obs.qdot) + self.kp * (obs.q_d - obs.q)
-        return mass @ self.safe_acceleration(a_nom, obs.q, obs.qdot) + bias
+        return mass @ self.safe_acceleration(self.acceleration(obs), obs.q, obs.qdot) + bias

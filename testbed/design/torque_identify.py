@@ -21,6 +21,7 @@ import control
 import numpy as np
 
 from controllers.base import Controller, ControllerContext, Observation
+from controllers.baselines import ctc_acceleration
 from controllers.robust.errors import SynthesisError
 from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.types import Array
@@ -65,7 +66,7 @@ class TorqueExcitation(Controller):
         """Joint torque [N m]."""
         assert self._context is not None
         mass, bias = self._context.nominal.dynamics(obs.q, obs.qdot)
-        accel = obs.qddot_d + self.kd * (obs.qdot_d - obs.qdot) + self.kp * (obs.q_d - obs.q)
+        accel = ctc_acceleration(obs, self.kp, self.kd)
         if self.at == "acceleration":
             return mass @ (accel + self.signal[obs.k]) + bias
         return mass @ accel + bias + self.signal[obs.k]
