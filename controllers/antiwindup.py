@@ -36,6 +36,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from controllers.base import Controller, Observation
+from controllers.batched import BatchPolicy
 from testbed.arm.types import Array
 from testbed.errors import ControllerError
 
@@ -44,7 +45,7 @@ AntiWindup = Literal["none", "back_calculation", "model_recovery"]
 ANTI_WINDUP_SCHEMES: tuple[str, ...] = get_args(AntiWindup)
 
 
-def check_scheme(scheme: str, nominal: Controller) -> Array | None:
+def check_scheme(scheme: str, nominal: Controller | BatchPolicy) -> Array | None:
     """Validate ``scheme`` for ``nominal``; the recovery gain K (3, 3) for model recovery.
 
     Raises

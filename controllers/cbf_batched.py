@@ -20,7 +20,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from controllers.antiwindup import AntiWindup, ModelRecovery
+from controllers.antiwindup import AntiWindup, ModelRecovery, check_scheme
 from controllers.base import ControllerContext
 from controllers.batched import BatchPolicy
 from testbed.arm.kinematics import Barrier
@@ -167,9 +167,8 @@ class BatchedCBF(BatchPolicy):
     def __init__(self, nominal: BatchPolicy, n: int, *, gamma: float, distance_margin: float,
                  torque_aware: bool, name: str, anti_windup: AntiWindup = "none",
                  recovery_gain: Array | None = None) -> None:
-        if anti_windup == "back_calculation" and not callable(
-                getattr(nominal, "back_calculate", None)):
-            raise ControllerError(f"anti_windup: {nominal.name!r} has no back_calculate(u)")
+        if anti_windup != "model_recovery":  # its gain comes from the single nominal
+            check_scheme(anti_windup, nominal)
         if (anti_windup == "model_recovery") != (recovery_gain is not None):
             raise ControllerError("BatchedCBF: a recovery_gain goes with anti_windup="
                                   f"'model_recovery' and only with it (got {anti_windup!r})")
