@@ -9,10 +9,15 @@ on the class itself (:func:`batched_policy` looks it up in the class's own names
 that changes ``step`` does not inherit its parent's vectorized form). Every other controller
 runs as N independent copies in a loop (:class:`LoopedPolicy`), exactly as it would alone.
 
-The vectorized forms here are :class:`BatchedLTI` (one matrix product over the stacked states),
-:class:`BatchedPD` and :class:`BatchedCTC` (array arithmetic; M0(q) and c0 from a batch of the
-nominal arm). They equal the single executors bit for bit, except where a batched matrix
-product sums in another order (LTI, CTC: within 1e-12).
+The vectorized forms here are :class:`BatchedPD` and :class:`BatchedCTC` (array arithmetic; M0(q)
+and c0 from a batch of the nominal arm); the LTI designs' is
+:class:`controllers.lti.batched.BatchedLTI` (one matrix product over the stacked states), the
+CBF filter's and MPC's live with them. They equal the single executors bit for bit, except
+where a batched matrix product sums in another order (LTI, CTC: within 1e-12).
+
+Diagnostics (:mod:`controllers.base`) come the same way for N runs: a policy names its channels
+in :attr:`BatchPolicy.diagnostics` and writes the (N, channels) flags of the last step with
+:meth:`BatchPolicy.diagnose`; :class:`LoopedPolicy` asks each of its controllers.
 """
 
 from __future__ import annotations
@@ -27,16 +32,9 @@ import mujoco.batch
 import numpy as np
 
 from controllers.base import Controller, ControllerContext, Observation
-from controllers.measurements import MEASUREMENTS, safety_signals
-from testbed.arm.kinematics import forward_kinematics
 from testbed.arm.model import CONTROL_PERIOD_S, NominalArm
 from testbed.arm.types import Array, CommandLevel
 from testbed.errors import ControllerError
-
-#: Rows per LTI product: small enough that OpenBLAS computes it on the calling thread. Above
-#: its threshold (m n k >= 262144) it wakes worker threads that spin after the product and
-#: take the CPUs from the physics threads (measured: 2.5x slower lockstep at N = 1000).
-_GEMM_ROWS = 128
 
 
 class BatchPolicy(abc.ABC):
@@ -46,6 +44,10 @@ class BatchPolicy(abc.ABC):
     command_level: CommandLevel = "velocity"
     #: Per-run wall time of the last step [s], when the policy measures it itself.
     cpu_s: Array | None = None
+    #: Channels of :data:`controllers.base.DIAGNOSTIC_CHANNELS` reported, as ``Controller``'s.
+    diagnostics: tuple[str, ...] = ()
+    #: What ``safety_active`` marks ("" when it is not reported).
+    safety_kind: str = ""
 
     def reset(self, contexts: Sequence[ControllerContext]) -> None:
         """Start N runs; ``contexts[i]`` is run i's (all share one reference)."""
@@ -54,6 +56,21 @@ class BatchPolicy(abc.ABC):
     @abc.abstractmethod
     def step(self, k: int, meas: Array) -> Array:
         """Commands (N, 3) for measured states ``meas`` (N, 6) = [q; qdot] at step k."""
+
+    def diagnose(self, out: Array) -> None:
+        """Write the last step's flags into ``out``, bool (N, len(diagnostics)).
+
+        Called right after :meth:`step`, only when :attr:`diagnostics` is non-empty.
+
+        Raises
+        ------
+        ControllerError
+            If the policy names channels but does not write them.
+
+        """
+        if self.diagnostics:
+            raise ControllerError(f"{self.name}: reports {self.diagnostics} but defines no "
+                                  "diagnose(out)")
 
 
 def copies(controller: Controller) -> Callable[[], Controller]:
@@ -77,10 +94,17 @@ class LoopedPolicy(BatchPolicy):
 
     def __init__(self, controllers: Sequence[Controller]) -> None:
         self._ctrls = list(controllers)
-        self.name, self.command_level = self._ctrls[0].name, self._ctrls[0].command_level
+        first = self._ctrls[0]
+        self.name, self.command_level = first.name, first.command_level
+        if any(c.diagnostics != first.diagnostics for c in self._ctrls):
+            raise ControllerError(f"{self.name}: the looped controllers report different "
+                                  "diagnostics; one policy runs one design")
+        self.diagnostics, self.safety_kind = first.diagnostics, first.safety_kind
         n = len(self._ctrls)
         self._u = np.zeros((n, 3))
         self._cpu = self.cpu_s = np.zeros(n)
+        self._flags = np.zeros((n, len(self.diagnostics)), dtype=bool)
+        self._rows = list(self._flags)  # each controller's row, made once (no view per step)
 
     def reset(self, contexts: Sequence[ControllerContext]) -> None:  # noqa: D102
         super().reset(contexts)
@@ -96,6 +120,12 @@ class LoopedPolicy(BatchPolicy):
             self._u[i] = ctrl.step(Observation(k, t, m[:3], m[3:], q_d, qdot_d, qddot_d, m))
             cpu[i] = clock() - start
         return self._u
+
+    def diagnose(self, out: Array) -> None:
+        """Each controller's flags of the last step (``Controller.diagnose``), (N, channels)."""
+        for ctrl, row in zip(self._ctrls, self._rows, strict=True):
+            ctrl.diagnose(row)
+        out[:] = self._flags
 
 
 def batched_policy(controller: Controller, n: int, *, nthread: int = 0,
@@ -124,94 +154,6 @@ def batched_policy(controller: Controller, n: int, *, nthread: int = 0,
 def has_batched(controller: Controller) -> bool:
     """True when ``controller``'s own class defines a vectorized form."""
     return "batched" in type(controller).__dict__
-
-
-class BatchedLTI(BatchPolicy):
-    """LTI designs: ``[x+; u] = H z`` for all N runs as one product ``Z @ H.T``.
-
-    Uses the fused matrix of :class:`controllers.lti.LTIController` itself (its ``layout`` and
-    reference rows), so both executors run the same numbers. Nonlinear input groups are
-    vectorized for ``barrier_h`` and ``safety_signal`` and filled run by run (exactly, with
-    the group's own writer) otherwise.
-    """
-
-    def __init__(self, controller: Controller, n: int) -> None:
-        self.name, self.command_level = controller.name, controller.command_level
-        self._template = copy.deepcopy(controller)  # private buffers, same fused matrix
-        layout = self._template.layout  # type: ignore[attr-defined]
-        spec = self._template.spec  # type: ignore[attr-defined]
-        h = layout.H
-        self._ht = np.ascontiguousarray(h.T)
-        self._n, self._width = layout.order, h.shape[1]
-        self._ref_cols = layout.reference
-        start = layout.nonlinear.start
-        self._nl: list[tuple[str, slice, dict[str, float]]] = []
-        for group in spec.inputs:
-            meas = MEASUREMENTS[group]
-            if not meas.linear:
-                cols = slice(start, start + meas.size)
-                self._nl.append((group, cols, dict(spec.input_params.get(group, {}))))
-                start += meas.size
-        if start != self._width or h.shape[0] != self._n + 3:
-            raise ControllerError(f"{self.name}: fused LTI layout not understood by the batch")
-        self._z = [np.zeros((n, max(self._width, self._n + 3))) for _ in range(2)]
-        self._blocks = [slice(lo, lo + _GEMM_ROWS) for lo in range(0, n, _GEMM_ROWS)]
-        self._flip = 0
-        self._aw_gain_t: Array | None = None  # L^T of back_calculate, built on first use
-
-    def reset(self, contexts: Sequence[ControllerContext]) -> None:  # noqa: D102
-        super().reset(contexts)
-        self._contexts = list(contexts)
-        self._template.reset(contexts[0])  # stacks the reference rows (shared by all runs)
-        self._rows = self._template.reference_rows  # type: ignore[attr-defined]
-        self._centres = np.array([ctx.barrier.centre for ctx in contexts], dtype=float)
-        self._ring = contexts[0].barrier.ring_radius
-        for z in self._z:
-            z[:] = 0.0
-        self._flip = 0
-
-    def step(self, k: int, meas: Array) -> Array:  # noqa: D102
-        n = self._n
-        z = self._z[self._flip]
-        self._flip ^= 1
-        out = self._z[self._flip]
-        z[:, n : n + 6] = meas
-        z[:, self._ref_cols] = self._rows[k]
-        for group, cols, params in self._nl:
-            if group == "barrier_h":
-                p = forward_kinematics(meas[:, :3]) - self._centres
-                z[:, cols.start] = np.linalg.norm(p, axis=-1) - self._ring
-            elif group == "safety_signal":
-                z[:, cols] = safety_signals(meas[:, :3], self._centres, self._ring,
-                                            params["activation_m"])
-            else:
-                self._write_each(group, params, k, meas, z[:, cols])
-        for rows in self._blocks:
-            np.matmul(z[rows, : self._width], self._ht, out=out[rows, : n + 3])
-        return out[:, n : n + 3]
-
-    def back_calculate(self, u_applied: Array) -> None:
-        """Anti-windup for N runs: x+ += (u_applied - u_nom) L^T, after :meth:`step`.
-
-        The same correction as :meth:`controllers.lti.LTIController.back_calculate`
-        (L = B_e D_e^-1, derivation there), row by row; ``u_applied`` (N, 3) [rad/s].
-        """
-        if self._aw_gain_t is None:
-            gain = self._template.back_calculation_gain  # type: ignore[attr-defined]
-            self._aw_gain_t = np.ascontiguousarray(gain.T)
-        out, n = self._z[self._flip], self._n  # x+ and u_nom of the last step
-        for rows in self._blocks:  # row blocks, as in step (OpenBLAS threads stay asleep)
-            out[rows, :n] += (u_applied[rows] - out[rows, n : n + 3]) @ self._aw_gain_t
-
-    def _write_each(self, group: str, params: dict[str, float], k: int, meas: Array,
-                    out: Array) -> None:
-        write, ref = MEASUREMENTS[group].write, self._ref
-        assert write is not None
-        for i, ctx in enumerate(self._contexts):
-            m = meas[i]
-            obs = Observation(k, k * CONTROL_PERIOD_S, m[:3], m[3:], ref.q[k], ref.qdot[k],
-                              ref.qddot[k], m)
-            write(obs, ctx, out[i], params)
 
 
 class BatchedPD(BatchPolicy):

@@ -28,12 +28,12 @@ import math
 
 from controllers.base import Controller
 from controllers.baselines import StaticRepulsive
-from controllers.cbf import CBFFilter
-from controllers.governor import ReferenceGovernor
-from controllers.hocbf import HOCBFComputedTorque
-from controllers.lti import LTIController
-from controllers.mpc import MPC
-from controllers.torque_outer import InverseDynamics
+from controllers.lti.executor import LTIController
+from controllers.lti.inverse_dynamics import InverseDynamics
+from controllers.mpc.controller import MPC
+from controllers.safety.cbf import CBFFilter
+from controllers.safety.governor import ReferenceGovernor
+from controllers.safety.hocbf import HOCBFComputedTorque
 from testbed.errors import ControllerError
 
 #: The measurement group whose activation is an LTI controller's knob.

@@ -23,6 +23,9 @@ from testbed.errors import ControllerError
 
 Writer = Callable[[Observation, ControllerContext, Array, Mapping[str, float]], None]
 RowSource = Callable[[JointTrajectory], Array]
+#: The group of the DSA-mu safety signal: a design with it reports ``safety_active``, the
+#: steps where the signal is non-zero (h < ``activation_m``), as its diagnostics.
+SAFETY_SIGNAL = "safety_signal"
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,11 @@ def safety_signals(q: Array, centres: Array, ring_radius: float, activation_m: f
     return s
 
 
+def safety_signal_kind(activation_m: float) -> str:
+    """What ``safety_active`` marks for a signal that switches on at ``activation_m`` [m]."""
+    return f"safety signal on (h < {1e3 * activation_m:g} mm)"
+
+
 def _safety_signal(
     obs: Observation, ctx: ControllerContext, out: Array, params: Mapping[str, float]
 ) -> None:
@@ -140,7 +148,7 @@ MEASUREMENTS: dict[str, Measurement] = {
     "joint_velocity": Measurement(3, "rad/s", np.hstack([_Z3, _I3]), None),
     "velocity_error": Measurement(3, "rad/s", np.hstack([_Z3, -_I3]), lambda tr: tr.qdot),
     "barrier_h": Measurement(1, "m", write=_barrier_h),
-    "safety_signal": Measurement(3, "rad", write=_safety_signal, params=("activation_m",)),
+    SAFETY_SIGNAL: Measurement(3, "rad", write=_safety_signal, params=("activation_m",)),
 }
 
 

@@ -8,7 +8,7 @@ carries its regime: an LTI design reads it from its sidecar (``"regime"``; a sid
 before regimes existed records none and means :data:`LEGACY_REGIME`), a cascade or an MPC built
 here is tagged with :func:`tag`. Controllers that read no stored design (PD, CTC, PD + CBF) have
 none and run in any regime at their own command level. A torque-level (acceleration) design
-runs through the nominal inverse dynamics (:mod:`controllers.torque_outer`).
+runs through the nominal inverse dynamics (:mod:`controllers.lti.inverse_dynamics`).
 
 The functions take the root folder (``controllers.registry.SYNTHESIZED_DIR``) as an argument, so
 this module does not import the registry (the registry imports it).
@@ -21,14 +21,14 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-from controllers.antiwindup import AntiWindup
 from controllers.base import Controller
-from controllers.cbf import CBFFilter
-from controllers.lti import LTIController
-from controllers.lti_spec import LTISpec, load_lti
-from controllers.mpc import MPC
-from controllers.mpc_store import PREDICTION_MODEL_FILE, load_prediction_model
-from controllers.torque_outer import lti_controller
+from controllers.lti.executor import LTIController
+from controllers.lti.inverse_dynamics import lti_controller
+from controllers.lti.spec import LTISpec, load_lti
+from controllers.mpc.controller import MPC
+from controllers.mpc.store import PREDICTION_MODEL_FILE, load_prediction_model
+from controllers.safety.antiwindup import AntiWindup
+from controllers.safety.cbf import CBFFilter
 from testbed.errors import ControllerError
 
 #: The regime of a stored controller that records none (the paper's: the only one before).
@@ -101,6 +101,11 @@ def _makers(directory: Path) -> dict[str, Callable[[], Controller]]:
         for name, aw in schemes:
             makers[name] = functools.partial(_mu_cbf, directory / "mu.npz", aw, name)
     return makers
+
+
+def stored_names(directory: Path) -> list[str]:
+    """The controller names a regime's folder offers (sidecars read, no matrices loaded)."""
+    return list(_makers(directory)) if directory.is_dir() else []
 
 
 def regimes(root: Path) -> list[str]:

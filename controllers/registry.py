@@ -1,36 +1,46 @@
 """Controller names: every factory (baselines, cascades, MPC) and the synthesized LTI files.
 
-The stored synthesis results are package data (``controllers/synthesized/``), found with
-:mod:`importlib.resources`, so an installed package finds them too.
+A name is resolved once (:func:`resolve_controller`): the name is checked against what exists,
+by file presence only (no file is read), and comes back as a factory of fresh controllers;
+:func:`make_controller` is that factory called once. The stored synthesis results are package
+data (``controllers/synthesized/``), found with :mod:`importlib.resources`, so an installed
+package finds them too.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
+import math
 from collections.abc import Callable
 from pathlib import Path
 
 from controllers.base import Controller
 from controllers.baselines import ComputedTorque, StaticRepulsive, VelocityPD
-from controllers.cbf import CBFFilter
-from controllers.governor import ReferenceGovernor
-from controllers.hocbf import HOCBFComputedTorque
 from controllers.knobs import with_margin
-from controllers.lti import LTIController
-from controllers.lti_mat import load_mat
-from controllers.lti_spec import load_lti
-from controllers.mpc import MPC
-from controllers.mpc_store import PREDICTION_MODEL_FILE, load_prediction_model
-from controllers.mpc_task import DEFAULT_TASK_SCALE, DEFAULT_TASK_WEIGHT
-from controllers.mpc_torque import TorqueMPC
+from controllers.lti.executor import LTIController
+from controllers.lti.inverse_dynamics import lti_controller
+from controllers.lti.matlab import load_mat
+from controllers.lti.spec import load_lti
+from controllers.mpc.controller import MPC
+from controllers.mpc.store import (
+    ACCELERATION_MODEL_FILE,
+    PREDICTION_MODEL_FILE,
+    load_prediction_model,
+)
+from controllers.mpc.task import DEFAULT_TASK_SCALE, DEFAULT_TASK_WEIGHT
+from controllers.mpc.torque import TorqueMPC
 from controllers.regime_store import (
     LEGACY_REGIME,
     STORED_BUILTINS,
     regime_controller,
     regime_dir,
+    stored_names,
     tag,
 )
-from controllers.torque_outer import lti_controller
+from controllers.safety.cbf import CBFFilter
+from controllers.safety.governor import ReferenceGovernor
+from controllers.safety.hocbf import HOCBFComputedTorque
 from testbed.errors import ControllerError
 
 #: Where synthesized controllers (NAME.npz + NAME.json) and the MPC model are looked up.
@@ -60,7 +70,7 @@ def make_mu_cbf_aw() -> CBFFilter:
     """``mu_cbf_aw``: ``mu_cbf`` with model recovery anti-windup (the strongest cascade).
 
     The nominal sees the unconstrained plant, q - xi, and the filter steers the arm back onto
-    it (:mod:`controllers.antiwindup`); ``mu_cbf`` stays the paper's cascade (the ablation).
+    it (:mod:`controllers.safety.antiwindup`); ``mu_cbf`` stays the paper's cascade (the ablation).
     """
     return CBFFilter(synthesized("mu"), anti_windup="model_recovery", name="mu_cbf_aw")
 
@@ -68,7 +78,7 @@ def make_mu_cbf_aw() -> CBFFilter:
 def make_mu_cbf_bc() -> CBFFilter:
     """``mu_cbf_bc``: ``mu_cbf`` with back-calculation anti-windup (an ablation of ``mu_cbf_aw``).
 
-    :meth:`controllers.lti.LTIController.back_calculate`: mu's state is conditioned on the
+    :meth:`controllers.lti.executor.LTIController.back_calculate`: mu's state is conditioned on the
     filtered command (``mu_cbf_aw`` of this testbed's previous version).
     """
     return CBFFilter(synthesized("mu"), anti_windup="back_calculation", name="mu_cbf_bc")
@@ -77,7 +87,7 @@ def make_mu_cbf_bc() -> CBFFilter:
 def make_mu_proj() -> ReferenceGovernor:
     """``mu_proj``: ``mu`` on the reference projected onto {h_believed >= m}, CBF backstop.
 
-    The backstop filter keeps h_believed >= 0 (d_m = 0); ``controllers/governor.py``.
+    The backstop filter keeps h_believed >= 0 (d_m = 0); ``controllers/safety/governor.py``.
     """
     return ReferenceGovernor(CBFFilter(synthesized("mu"), distance_margin=0.0, name="mu_cbf0"))
 
@@ -90,24 +100,23 @@ def make_mpc() -> MPC:
 def make_mpc_task() -> MPC:
     """``mpc_task``: ``mpc`` with the position error weighted in task space.
 
-    Q_k = w T_k^T T_k, T_k = diag(2, 2, 1) J_task(q_d,k) (``controllers/mpc_task.py``).
+    Q_k = w T_k^T T_k, T_k = diag(2, 2, 1) J_task(q_d,k) (``controllers/mpc/task.py``).
     """
     return MPC(load_prediction_model(SYNTHESIZED_DIR / PREDICTION_MODEL_FILE),
                q_weight=DEFAULT_TASK_WEIGHT, task_scale=DEFAULT_TASK_SCALE, name="mpc_task")
 
 
-#: The regime ``mpc_torque`` is designed for, and its model file there (written by
-#: ``testbed.design.torque_synthesis``; the name is ``ACCELERATION_MODEL_FILE`` there).
-TORQUE_MPC_REGIME, ACCELERATION_MODEL = "paper_torque", "acceleration.model.npz"
+#: The regime ``mpc_torque`` is designed for (its model file there: ``ACCELERATION_MODEL_FILE``).
+TORQUE_MPC_REGIME = "paper_torque"
 
 
 def make_mpc_torque() -> Controller:
     """``mpc_torque``: MPC on the acceleration model a -> q of ``paper_torque``, torque out.
 
-    tau = M0(q) a + c0(q, qdot) (``controllers/mpc_torque.py``); tagged with its regime, so it
+    tau = M0(q) a + c0(q, qdot) (``controllers/mpc/torque.py``); tagged with its regime, so it
     is refused in another one.
     """
-    path = regime_dir(SYNTHESIZED_DIR, TORQUE_MPC_REGIME) / ACCELERATION_MODEL
+    path = regime_dir(SYNTHESIZED_DIR, TORQUE_MPC_REGIME) / ACCELERATION_MODEL_FILE
     if not path.is_file():
         raise ControllerError(f"mpc_torque: acceleration model {str(path)!r} does not exist; "
                               f"run `python -m testbed synthesize --regime {TORQUE_MPC_REGIME}`")
@@ -139,34 +148,90 @@ def controller_names() -> list[str]:
     return list(BUILTIN) + [n for n in found if n not in BUILTIN]
 
 
-def make_controller(name_or_path: str) -> Controller:
-    """A fresh controller by registered name, or from a controller file path.
+#: The stored files each built-in needs, relative to ``SYNTHESIZED_DIR`` (checked by presence).
+_BUILTIN_FILES: dict[str, tuple[str, ...]] = {
+    "mpc": (PREDICTION_MODEL_FILE,),
+    "mpc_task": (PREDICTION_MODEL_FILE,),
+    "mpc_torque": (f"{TORQUE_MPC_REGIME}/{ACCELERATION_MODEL_FILE}",),
+    "mu_cbf": ("mu.npz",),
+    "mu_cbf_aw": ("mu.npz",),
+    "mu_cbf_bc": ("mu.npz",),
+    "mu_proj": ("mu.npz",),
+}
 
-    ``NAME.npz`` (+ ``NAME.json``): our format; ``K.mat`` (+ ``K.toml``): a MATLAB state
-    space (:mod:`controllers.lti_mat`). ``NAME@M``: that controller with its safety knob at M
-    metres (:func:`controllers.knobs.with_margin`), e.g. ``mu_cbf@0.02``.
+Factory = Callable[[], Controller]
+
+
+def _builtin(name: str) -> Controller:
+    controller = BUILTIN[name]()
+    return tag(controller, LEGACY_REGIME) if name in STORED_BUILTINS else controller
+
+
+def _with_knob(factory: Factory, margin: float) -> Controller:
+    return with_margin(factory(), margin)
+
+
+def resolve_controller(name_or_path: str) -> Factory:
+    """The factory of fresh controllers that ``name_or_path`` names, checked without reading.
+
+    Parameters
+    ----------
+    name_or_path : str
+        A registered name (:func:`controller_names`), ``REGIME/NAME`` (a regime's own design,
+        ``controllers/regime_store.py``), a file (``NAME.npz`` + ``NAME.json``: our format;
+        ``K.mat`` + ``K.toml``: a MATLAB state space, :mod:`controllers.lti.matlab`), or any of
+        these as ``NAME@M``: the safety knob at M metres (:func:`controllers.knobs.with_margin`).
+
+    Returns
+    -------
+    Callable[[], Controller]
+        Each call builds a fresh controller (files are read then, and checked there).
+
+    Raises
+    ------
+    ControllerError
+        For an unknown name, a missing file, a built-in whose stored files are missing, or a
+        knob that is not a finite number >= 0.
+
     """
     base, at, knob = name_or_path.rpartition("@")
     if at and base:
         try:
             margin = float(knob)
         except ValueError:
+            margin = math.nan
+        if not (math.isfinite(margin) and margin >= 0):
             raise ControllerError(f"controller {name_or_path!r}: after '@' comes the safety knob "
-                                  f"in metres, e.g. mu_cbf@0.02, got {knob!r}") from None
-        return with_margin(make_controller(base), margin)
+                                  f"in metres (finite, >= 0), e.g. mu_cbf@0.02, got {knob!r}")
+        return functools.partial(_with_knob, resolve_controller(base), margin)
     if name_or_path in BUILTIN:
-        controller = BUILTIN[name_or_path]()
-        return tag(controller, LEGACY_REGIME) if name_or_path in STORED_BUILTINS else controller
-    if name_or_path.endswith((".npz", ".json")):
-        return lti_controller(load_lti(name_or_path))  # an acceleration design: torque_outer
-    if name_or_path.endswith(".mat"):
-        return LTIController(load_mat(name_or_path))
+        missing = [f for f in _BUILTIN_FILES.get(name_or_path, ())
+                   if not (SYNTHESIZED_DIR / f).is_file()]
+        if missing:
+            regime = missing[0].partition("/")[0] if "/" in missing[0] else None
+            fix = f"synthesize --regime {regime}" if regime else "synthesize"
+            raise ControllerError(f"{name_or_path} needs the stored {', '.join(missing)} under "
+                                  f"{SYNTHESIZED_DIR}; run `python -m testbed {fix}`")
+        return functools.partial(_builtin, name_or_path)
+    if name_or_path.endswith((".npz", ".json", ".mat")):
+        if not Path(name_or_path).is_file():
+            raise ControllerError(f"controller file {name_or_path!r} does not exist")
+        if name_or_path.endswith(".mat"):
+            return lambda: LTIController(load_mat(name_or_path))
+        return lambda: lti_controller(load_lti(name_or_path))  # an acceleration design too
     regime, sep, short = name_or_path.partition("/")
     if sep and (SYNTHESIZED_DIR / regime).is_dir():  # REGIME/NAME (controllers/regime_store.py)
-        return regime_controller(SYNTHESIZED_DIR, regime, short)
+        if short not in stored_names(SYNTHESIZED_DIR / regime):
+            regime_controller(SYNTHESIZED_DIR, regime, short)  # raises, naming the valid ones
+        return functools.partial(regime_controller, SYNTHESIZED_DIR, regime, short)
     if not sep and (SYNTHESIZED_DIR / f"{name_or_path}.npz").is_file():
-        return synthesized(name_or_path)
+        return functools.partial(synthesized, name_or_path)
     raise ControllerError(
         f"unknown controller {name_or_path!r}; valid: {', '.join(controller_names())} "
         f"(or a path to NAME.npz or K.mat)"
     )
+
+
+def make_controller(name_or_path: str) -> Controller:
+    """A fresh controller by registered name or file: :func:`resolve_controller`, built once."""
+    return resolve_controller(name_or_path)()

@@ -5,18 +5,19 @@ What it shows
 What a synthesized controller file holds and how its robustness claim can be checked without
 trusting the synthesis. A design is stored as three files in ``controllers/synthesized/``:
 ``NAME.npz`` + ``NAME.json``, the discrete (1 ms) controller the testbed runs and its sidecar
-(:func:`controllers.lti_spec.load_lti`), and ``NAME.plant.npz``, the model it was certified on: the
+(:func:`controllers.lti.spec.load_lti`), and ``NAME.plant.npz``, the model it was certified on: the
 continuous generalized plant P, the continuous controller K, the closed loop N, the frequency
-grid and the block structure of Delta (:func:`testbed.design.designs.load_analysis`).
+grid and the block structure of Delta (:func:`testbed.design.velocity.designs.load_analysis`).
 
 The script prints the controller (order, dt, inputs, spectral radius of A) and the synthesis
 metadata of the sidecar (method, gamma, the recorded mu peak, the D-K history), then:
 
 1. checks that the stored discrete controller is the Tustin image of the certified K: with
    s = (2 / dt) (z - 1) / (z + 1), K_d(e^{j w dt}) = K(j (2 / dt) tan(w dt / 2)) exactly;
-2. closes the loop afresh, N = F_l(P, K) (:func:`controllers.robust.lft.lft_lower`), checks it
+2. closes the loop afresh, N = F_l(P, K) (:func:`controllers.robust.structure.lft.lft_lower`),
+checks it
    against the stored N, and computes upper and lower bounds of mu on the stored grid with
-   :func:`controllers.robust.mussv`, as ``tests/test_designs.py`` and
+   :func:`controllers.robust.mussv`, as ``tests/design/test_designs.py`` and
    :func:`testbed.design.analysis.design_robustness` do;
 3. prints the fresh peak beside the recorded one. A peak < 1 certifies robust stability and
    performance for every Delta of the design's structure with ||Delta||_inf < 1 (the +-20 %
@@ -56,11 +57,11 @@ from typing import Any
 import control as ct
 import numpy as np
 
-from controllers.lti_spec import LTISpec, load_lti
+from controllers.lti.spec import LTISpec, load_lti
 from controllers.registry import SYNTHESIZED_DIR
 from controllers.robust import freqresp_batch, mussv
-from controllers.robust.lft import lft_lower
-from testbed.design.designs import load_analysis
+from controllers.robust.structure.lft import lft_lower
+from testbed.design.stored import load_analysis
 
 #: Frequencies of the Tustin check [rad/s], below the 1 kHz Nyquist frequency (3142 rad/s).
 TUSTIN_CHECK_W = np.array([0.1, 1.0, 10.0, 100.0, 1000.0])

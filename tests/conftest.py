@@ -3,13 +3,52 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
+from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
 
 from testbed.scenarios import SCENARIOS, Scenario, Uncertainty  # noqa: E402
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers", "shipped(*names): the test needs these files of controllers/synthesized/ "
+        "(package data); it fails, naming the missing ones, instead of skipping")
+
+
+def require_files(root: Path, *names: str) -> list[Path]:
+    """``root / name`` for each name, asserted to exist: a missing one fails the calling test.
+
+    For data that is part of the package or of the repository (the stored designs, the
+    committed reference report): its absence is a broken checkout or wheel, never a reason to
+    skip. The message names every missing file.
+    """
+    paths = [root / name for name in names]
+    missing = [str(p) for p in paths if not p.is_file()]
+    if missing:
+        pytest.fail(f"shipped file(s) missing: {', '.join(missing)}; they are part of the "
+                    "package (restore them from git, or regenerate with `python -m testbed "
+                    "synthesize`)", pytrace=False)
+    return paths
+
+
+def shipped(*names: str) -> list[Path]:
+    """The stored designs ``names`` (paths under ``controllers/synthesized/``), asserted present."""
+    from controllers.registry import SYNTHESIZED_DIR
+
+    return require_files(SYNTHESIZED_DIR, *names)
+
+
+@pytest.fixture(autouse=True)
+def _shipped_files(request: pytest.FixtureRequest) -> None:
+    """Fail a test marked ``@pytest.mark.shipped(...)`` whose files are missing."""
+    for mark in request.node.iter_markers("shipped"):
+        shipped(*mark.args)
 
 
 def shortened(name: str, duration_s: float) -> Scenario:
@@ -74,23 +113,75 @@ def kkt_residual(u, u_nom, a, b: float, lo, hi) -> float:
     return float(np.max(np.abs(u - np.clip(u_nom + lam * a, lo, hi))))
 
 
-def rebuilt_mu_peak(name: str) -> tuple[float, dict, object]:
-    """mu upper-bound peak of a stored design, recomputed: N = F_l(P, K), mussv on the grid.
+@dataclasses.dataclass(frozen=True)
+class RebuiltMu:
+    """mu of a stored design's closed loop, rebuilt from its stored plant and controller."""
 
-    Nothing is taken from the recorded peak; the rebuilt N is first checked against the stored
-    one. Returns the peak, the stored analysis model (``load_analysis``) and the grid [rad/s].
+    #: upper-bound peak over the frequencies evaluated, and where it is [rad/s]
+    peak: float
+    peak_omega: float
+    #: the stored analysis model (``load_analysis``: P, K, N, omega, blk, nmeas, ncon)
+    stored: dict[str, Any]
+    #: the stored frequency grid [rad/s]
+    omega: Any
+    #: how many of its frequencies were evaluated
+    evaluated: int
+
+
+#: Relative agreement asked of the rebuilt N = F_l(P, K) with the stored N on the grid.
+LFT_RTOL = 1e-6
+
+
+@functools.cache
+def rebuilt_mu(name: str, every: int = 1) -> RebuiltMu:
+    """mu upper bound of a stored design, recomputed: N = F_l(P, K), mussv on the stored grid.
+
+    ``name`` is ``NAME`` or ``REGIME/NAME`` under ``controllers/synthesized/``. Nothing is taken
+    from the sidecar's recorded peak: the closed loop is rebuilt from the stored generalized
+    plant P and continuous controller K (``NAME.plant.npz``), checked against the stored N
+    (relative ``LFT_RTOL``), and its mu upper bound over the stored block structure is computed
+    on the stored grid, the grid the recorded peak is a maximum over.
+
+    ``every = 1`` evaluates every grid frequency: what a certificate (peak < 1) needs. With
+    ``every = k > 1`` only every k-th one, then all of them between the coarse peak's two
+    neighbours: the grid peak unless a narrower one sits between two coarse points, about 4x
+    cheaper at k = 7 (35 of 140 frequencies). Such a peak makes the result smaller than the
+    recorded one, so a comparison with the record fails rather than passes. Cached per
+    session: the dsa_mu designs cost 3-8 s each on the whole grid.
     """
     import numpy as np
 
     from controllers.registry import SYNTHESIZED_DIR
-    from controllers.robust.freqresp import freqresp_batch
-    from controllers.robust.lft import lft_lower
-    from controllers.robust.mu import mussv
-    from testbed.design.designs import load_analysis
+    from controllers.robust.mu.mussv import mussv
+    from controllers.robust.statespace.freqresp import freqresp_batch
+    from controllers.robust.structure.lft import lft_lower
+    from testbed.design.stored import load_analysis
 
+    shipped(f"{name}.npz", f"{name}.json", f"{name}.plant.npz")
     stored = load_analysis(SYNTHESIZED_DIR, name)
     omega = np.asarray(stored["omega"], dtype=float)
     resp = freqresp_batch(lft_lower(stored["P"], stored["K"]), omega)
     stored_resp = freqresp_batch(stored["N"], omega)
-    assert np.max(np.abs(resp - stored_resp)) <= 1e-6 * np.max(np.abs(stored_resp))
-    return float(mussv(resp, stored["blk"], omega=omega, lower=False).peak), stored, omega
+    gap = np.max(np.abs(resp - stored_resp)) / np.max(np.abs(stored_resp))
+    assert gap <= LFT_RTOL, f"{name}: F_l(P, K) differs from the stored N by {gap:.2e}"
+
+    def upper(idx: Any) -> Any:
+        return np.asarray(mussv(resp[idx], stored["blk"], lower=False).upper, dtype=float)
+
+    coarse = np.arange(0, len(omega), every)
+    mu = upper(coarse)
+    idx = coarse
+    if every > 1:
+        top = int(coarse[int(np.argmax(mu))])
+        fine = np.setdiff1d(np.arange(max(top - every + 1, 0), min(top + every, len(omega))),
+                            coarse)
+        idx, mu = np.concatenate([coarse, fine]), np.concatenate([mu, upper(fine)])
+    k = int(np.argmax(mu))
+    return RebuiltMu(peak=float(mu[k]), peak_omega=float(omega[idx[k]]), stored=stored,
+                     omega=omega, evaluated=len(idx))
+
+
+def rebuilt_mu_peak(name: str) -> tuple[float, dict, object]:
+    """:func:`rebuilt_mu` on the whole grid as (peak, stored analysis model, grid [rad/s])."""
+    mu = rebuilt_mu(name)
+    return mu.peak, mu.stored, mu.omega

@@ -3,13 +3,16 @@
 - the layers import one way: each package only from the layers below it (the table below);
 - no import circle between modules (function-level imports included);
 - no module over ~300 lines and no function over ~60 without a reason at its top;
-- importing the arm or the controllers loads no rendering and sets no environment variable.
+- importing the arm or the controllers loads no rendering and sets no environment variable;
+- no folder holds more than 12 rooms, no family hides behind a name prefix, and
+  docs/architecture.md names every module.
 """
 
 from __future__ import annotations
 
 import ast
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -29,12 +32,11 @@ ALLOWED: dict[str, tuple[str, ...]] = {
                        "testbed.errors"),
     "testbed.design": ("testbed.design", "testbed.runner", "testbed.scenarios", "controllers",
                        "testbed.arm", "testbed.errors"),
-    "testbed.media": ("testbed.media", "testbed.runner", "testbed.scenarios", "controllers",
-                      "testbed.arm", "testbed.errors"),
-    "testbed.env": ("testbed.runner", "testbed.scenarios", "controllers", "testbed.arm",
-                    "testbed.errors"),
-    "testbed.gym_env": ("testbed.media", "testbed.runner", "testbed.scenarios", "controllers",
-                        "testbed.arm", "testbed.errors"),
+    "testbed.offscreen": (),
+    "testbed.media": ("testbed.media", "testbed.offscreen", "testbed.runner", "testbed.scenarios",
+                      "controllers", "testbed.arm", "testbed.errors"),
+    "testbed.envs": ("testbed.envs", "testbed.offscreen", "testbed.media", "testbed.runner",
+                     "testbed.scenarios", "controllers", "testbed.arm", "testbed.errors"),
     "testbed.campaign": ("testbed.campaign", "testbed.runner", "testbed.scenarios",
                          "controllers", "testbed.arm", "testbed.errors"),
     "testbed.study": ("testbed.study", "testbed.campaign", "testbed.design", "testbed.media",
@@ -165,3 +167,55 @@ def test_importing_the_arm_and_controllers_sets_no_environment_and_loads_no_rend
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
+
+
+#: Most modules or subpackages a folder may hold at its top level.
+MAX_ROOMS = 12
+#: Modules that may share a name prefix in one folder (the safety filter and its parts).
+PREFIX_ALLOWED = {("controllers/safety", "cbf")}
+
+
+def _folders() -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for pkg in PACKAGES:
+        for init in sorted((ROOT / pkg).rglob("__init__.py")):
+            folder = init.parent
+            rooms = [p.name for p in folder.iterdir()
+                     if (p.suffix == ".py" and p.name != "__init__.py")
+                     or (p.is_dir() and (p / "__init__.py").is_file())]
+            out[folder.relative_to(ROOT).as_posix()] = sorted(rooms)
+    return out
+
+
+def test_no_folder_is_crowded() -> None:
+    crowded = {f: len(r) for f, r in _folders().items() if len(r) > MAX_ROOMS}
+    assert not crowded, f"folders over {MAX_ROOMS} modules or subpackages: {crowded}"
+
+
+def test_no_family_hides_behind_a_name_prefix() -> None:
+    """Three or more modules of one folder named ``PREFIX_*`` / ``PREFIX`` are a folder to make."""
+    families = []
+    for folder, rooms in _folders().items():
+        stems = [r.removesuffix(".py") for r in rooms]
+        for prefix in {s.split("_")[0] for s in stems if "_" in s}:
+            members = [s for s in stems if s == prefix or s.startswith(prefix + "_")]
+            if len(members) >= 3 and (folder, prefix) not in PREFIX_ALLOWED:
+                families.append(f"{folder}: {members}")
+    assert not families, f"prefix families that could be folders: {families}"
+
+
+def test_every_module_is_named_in_the_architecture_page() -> None:
+    """``docs/architecture.md`` lists each module under its folder's heading."""
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    sections = {m.group(1): m.group(2) for m in
+                re.finditer(r"### `([\w/]+)/`\n(.*?)(?=\n### |\Z)", text, re.S)}
+    missing = []
+    for path in MODULES.values():
+        folder = path.parent.relative_to(ROOT).as_posix()
+        if f"`{path.name}`" not in sections.get(folder, ""):
+            missing.append(path.relative_to(ROOT).as_posix())
+    stale = [f"{folder}/{name}" for folder, body in sections.items()
+             for name in re.findall(r"^- `([\w.]+\.py)`", body, re.M)
+             if not (ROOT / folder / name).is_file()]
+    assert not missing, f"modules docs/architecture.md does not name: {missing}"
+    assert not stale, f"docs/architecture.md names modules that do not exist: {stale}"

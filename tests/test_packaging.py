@@ -7,10 +7,13 @@ are checked, and it is installed (non-editable) into a fresh target directory fr
 
 from __future__ import annotations
 
+import ast
 import os
+import re
 import shutil
 import subprocess
 import sys
+import tomllib
 import zipfile
 from pathlib import Path
 
@@ -99,3 +102,39 @@ def test_installed_wheel_runs_from_another_directory(wheel: Path, tmp_path: Path
     assert run.returncode == 0, run.stderr[-3000:]
     assert "scenario paper+custom, seed 0" in run.stdout
     assert (elsewhere / "out" / "metrics.json").is_file()
+
+
+#: Distributions whose import name is not their name with "-" for "_".
+_DISTRIBUTION = {"PIL": "pillow", "distributed": "dask"}
+
+
+def _imported_distributions() -> set[str]:
+    """Third-party distributions the package code imports (module level or in functions)."""
+    found: set[str] = set()
+    for pkg in ("testbed", "controllers"):
+        for path in (ROOT / pkg).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Import):
+                    found.update(a.name.split(".")[0] for a in node.names)
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    found.add(node.module.split(".")[0])
+    third = found - set(sys.stdlib_module_names) - {"testbed", "controllers"}
+    return {_DISTRIBUTION.get(m, m.lower().replace("_", "-")) for m in third}
+
+
+def test_dependencies_are_what_the_code_imports_each_with_bounds() -> None:
+    """Every import is declared, every declaration imported, each with a lower and upper bound.
+
+    cvxpy brings its own solvers (Clarabel for the full-scaling mu bound), so they are not
+    declared; dm_env is imported beside dm_control, so it is.
+    """
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = {}
+    for spec in project["dependencies"]:
+        name = re.split(r"[\[<>=!~; ]", spec, maxsplit=1)[0].lower().replace("_", "-")
+        declared[name] = spec
+    imported = _imported_distributions()
+    assert imported - declared.keys() == set(), "imported but not declared"
+    assert declared.keys() - imported == set(), "declared but imported nowhere"
+    unbounded = [s for s in declared.values() if ">=" not in s or "<" not in s]
+    assert not unbounded, f"dependencies need a lower and an upper bound: {unbounded}"

@@ -21,15 +21,14 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-import mediapy
 import numpy as np
 import pytest
 
 from conftest import paper_corner
-from controllers.lti_spec import load_lti
+from controllers.lti.spec import load_lti
 from controllers.registry import SYNTHESIZED_DIR, make_controller
-from testbed.design.designs import load_analysis
-from testbed.media.render import configure_ffmpeg
+from testbed.design.stored import load_analysis
+from testbed.media.render import read_mp4
 from testbed.runner import simulate
 from testbed.scenarios import SCENARIOS, Scenario, Uncertainty
 
@@ -92,8 +91,7 @@ def test_custom_scenario_metrics_and_video_match_a_direct_run(tmp_path: Path) ->
     assert f"{1e3 * metrics['rmse_m']:.4g}" in out and f"{1e3 * metrics['min_h_m']:.4g}" in out
 
     # Frame rule: N control steps at stride round(1 / (30 fps * 1 ms)) = 33 give ceil(N / 33).
-    configure_ffmpeg()
-    video = mediapy.read_video(tmp_path / "run.mp4")
+    video = read_mp4(tmp_path / "run.mp4").frames
     assert video.shape == (math.ceil(len(direct.log.t) / 33), 480, 640, 3)
 
 

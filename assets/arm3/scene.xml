@@ -1,6 +1,6 @@
 <!-- Scene for the planar 3-link arm: floor, lights, top-down camera, static obstacle, reference markers.
-     Obstacle and markers below are the defaults of testbed.reference / testbed.scenarios; testbed.model.build_scene
-     moves them per scenario with dm_control.mjcf. Where every number comes from: README.md. -->
+     Obstacle and markers below are the defaults of testbed.arm.reference / testbed.scenarios; testbed.runner.plant
+     moves them per scenario with mujoco.MjSpec. Where every number comes from: README.md. -->
 <mujoco model="arm3 scene">
   <include file="arm3.xml"/>
 

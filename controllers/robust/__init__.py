@@ -1,23 +1,23 @@
 """Robust-control toolkit: LFT models, mu bounds, verified H-inf synthesis, D-K and D-G-K.
 
 Built on SLICOT through slycot; see ``docs/robust-synthesis.md``. The toolkit stands alone:
-it imports nothing of the rest of the project (``tests/robust/test_standalone.py``).
+it imports nothing of the rest of the project (``tests/controllers/robust/test_standalone.py``).
 """
 
-from controllers.robust.blocks import Block, BlockStructure
-from controllers.robust.dgk_synth import dgk
-from controllers.robust.dk import MusynIteration, MusynResult, musyn
 from controllers.robust.errors import RobustControlError, RobustError, SynthesisError
-from controllers.robust.freqresp import default_grid, freqresp_batch
-from controllers.robust.hinf import HinfAttempt, HinfResult, hinfsyn_verified
-from controllers.robust.mu import MuBounds, mussv
-from controllers.robust.ss_utils import (
+from controllers.robust.mu.mussv import MuBounds, mussv
+from controllers.robust.statespace.freqresp import default_grid, freqresp_batch
+from controllers.robust.statespace.hygiene import (
     balance_minimize,
     balred,
     hinf_norm,
     is_stable,
     validate_ss,
 )
+from controllers.robust.structure.block_structure import Block, BlockStructure
+from controllers.robust.synthesis.dgk import dgk
+from controllers.robust.synthesis.hinf import HinfAttempt, HinfResult, hinfsyn_verified
+from controllers.robust.synthesis.musyn import MusynIteration, MusynResult, musyn
 
 __all__ = [
     "Block",

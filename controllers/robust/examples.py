@@ -6,7 +6,7 @@ import control
 import numpy as np
 import scipy.linalg as sla
 
-from controllers.robust.lft import UReal
+from controllers.robust.structure.lft import UReal
 
 #: BLK of :func:`real_parameter_plant`: the two real parameters, then the 1x2 performance block.
 REAL_PARAMETER_BLK = [[-1, 0], [-1, 0], [1, 2]]

@@ -35,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_sim import order30_lti  # noqa: E402
 
-from controllers.lti import LTIController  # noqa: E402
+from controllers.lti.executor import LTIController  # noqa: E402
 from testbed.arm.model import substeps  # noqa: E402
 from testbed.arm.reference import sample_trajectory  # noqa: E402
 from testbed.campaign.run import (  # noqa: E402

@@ -10,7 +10,7 @@
    frequency and tightness.
 4. ``dgk`` against complex D-K on the real-parameter plant: time and mixed mu.
 5. ``--arm`` (opt-in, tens of minutes on 2 shared cores): ``dgk`` on the torque-level arm
-   (:mod:`testbed.design.torque_mixed`) beside the complex-cover ``mu``: times, certified
+   (:mod:`testbed.design.torque.mixed`) beside the complex-cover ``mu``: times, certified
    mixed mu on the six-parameter structure, controller orders, the 8 corners' gridded gains.
    ``--arm-only`` runs just that case.
 
@@ -30,10 +30,10 @@ import numpy as np
 import slycot
 
 from controllers.robust import dgk, mussv, musyn
-from controllers.robust.blocks import BlockStructure
-from controllers.robust.dgk_synth import certified_mixed_mu
 from controllers.robust.examples import REAL_PARAMETER_BLK, distillation_plant, real_parameter_plant
-from controllers.robust.freqresp import freqresp_batch
+from controllers.robust.statespace.freqresp import freqresp_batch
+from controllers.robust.structure.block_structure import BlockStructure
+from controllers.robust.synthesis.dgk import certified_mixed_mu
 
 MIXED_BLK = [[-1, 0], [-1, 0], [1, 0], [1, 0], [2, 2], [4, 4]]  # 10x10 M
 DISTILLATION_BLK = [[1, 0], [1, 0], [2, 2]]
@@ -169,7 +169,7 @@ def bench_dgk() -> dict[str, float]:
 
 def bench_dgk_arm() -> dict[str, float]:
     """Complex-cover ``mu`` and ``dgk`` on ``paper_torque``'s arm (one run each)."""
-    from testbed.design.torque_mixed import corner_gains, design_pair
+    from testbed.design.torque.mixed import corner_gains, design_pair
     from testbed.scenarios import SCENARIOS
 
     pair = design_pair(SCENARIOS.get("paper_torque"))

@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 
 from controllers.baselines import ComputedTorque
-from controllers.lti import LTIController  # noqa: E402
-from controllers.lti_spec import LTISpec  # noqa: E402
+from controllers.lti.executor import LTIController  # noqa: E402
+from controllers.lti.spec import LTISpec  # noqa: E402
 from testbed.arm.model import substeps
 from testbed.arm.reference import sample_trajectory
 from testbed.runner import simulate

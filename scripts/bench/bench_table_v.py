@@ -24,8 +24,8 @@ from testbed.arm.model import actuator_ids, substeps
 from testbed.runner.batched import batch_metrics
 from testbed.runner.plant import batch_plant
 from testbed.scenarios import SCENARIOS, Scenario
-from testbed.study.compare import PAPER_CONTROLLERS
-from testbed.study.ideal import campaign_seeds
+from testbed.study.compare.study import PAPER_CONTROLLERS
+from testbed.study.frontier.ideal import campaign_seeds
 
 
 def bare_batch(scenario: Scenario, seeds: list[int], level: str) -> float:

@@ -1,6 +1,6 @@
 """Monte Carlo campaigns: spec, pinned inputs, verified Parquet store, local and Dask executors.
 
-Names load on first use (PEP 562), so importing :mod:`testbed.campaign.cli` for the command
+Names load on first use (PEP 562), so importing :mod:`testbed.cli.campaign` for the command
 line pulls in neither pyarrow nor the runner.
 """
 

@@ -129,7 +129,7 @@ def controller_pin(name: str, stored: dict[str, Any] | None = None) -> dict[str,
         path, wherever this runs from.
 
     """
-    from controllers.lti_spec import controller_files
+    from controllers.lti.spec import controller_files
     from controllers.registry import SYNTHESIZED_DIR
 
     if is_file_controller(name):

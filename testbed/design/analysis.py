@@ -14,23 +14,26 @@ The safety-margin prediction of a barrier-aware design: in the active zone, with
 u = -K_e q + K_s n_q (sigma - g^T q) balances when g^T q = alpha sigma,
 alpha = g^T (K_e + K_s n_q g^T)^-1 K_s n_q (K at s = j w), hence
 min h ~= alpha h_act - (1 - alpha) depth. It is given at DC and at the obstacle-arc frequency.
+
+:func:`robustness` computes all of it; the study writes it as ``robustness.md``,
+``robustness.json`` and ``mu_bounds.png`` (:func:`testbed.study.robustness.analyze`).
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import control as ct
 import numpy as np
 
-from controllers.lti_spec import load_lti
+from controllers.lti.spec import load_lti
 from controllers.registry import SYNTHESIZED_DIR
-from controllers.robust.freqresp import freqresp_batch
-from controllers.robust.mu import mussv
-from controllers.robust.ss_utils import hinf_norm
-from testbed.design.designs import DESIGNS, load_analysis
+from controllers.robust.mu.mussv import mussv
+from controllers.robust.statespace.freqresp import freqresp_batch
+from controllers.robust.statespace.hygiene import hinf_norm
+from testbed.design.stored import load_analysis
+from testbed.design.velocity.designs import DESIGNS
 
 #: The paper's Table III: ||T_zw||_inf, mu peak, robust stability.
 PAPER_TABLE_III: dict[str, tuple[float, float, str]] = {
@@ -116,18 +119,35 @@ def safety_margin_prediction(name: str, depth_m: float, arc_s: float,
     return out
 
 
-def analyze(out_dir: str | Path, names: tuple[str, ...] = DESIGNS,
-            directory: Path = SYNTHESIZED_DIR, measure: bool = True) -> dict[str, Any]:
-    """Write ``robustness.md``, ``robustness.json`` and ``mu_bounds.png`` under ``out_dir``."""
+def robustness(names: tuple[str, ...] = DESIGNS, directory: Path = SYNTHESIZED_DIR,
+               measure: bool = True) -> dict[str, Any]:
+    """Table III, Fig. 8 and the safety-margin prediction of every design in ``names``.
+
+    Parameters
+    ----------
+    names : tuple of str
+        Stored designs (``directory/NAME.npz`` and its analysis files).
+    directory : Path
+        Where the designs are stored.
+    measure : bool
+        Also simulate each design on ``paper``, seed 0, for the measured min h [m].
+
+    Returns
+    -------
+    dict
+        ``omega`` (the frequency grid [rad/s]), ``designs`` (one row per design: the
+        :func:`design_robustness` and :func:`common_robustness` entries, its
+        ``safety_prediction`` where it has a safety input, ``measured_min_h_m``),
+        ``paper_table_iii`` and ``obstacle_arc_s`` (time the reference spends inside the
+        barrier [s]). The study writes it (:func:`testbed.study.robustness.analyze`).
+
+    """
+    from testbed.arm.kinematics import Barrier
     from testbed.arm.reference import sample_trajectory
     from testbed.scenarios import SCENARIOS
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     scenario = SCENARIOS.get("paper")
     traj = sample_trajectory(scenario.path, 1e-3, scenario.duration_s)
-    from testbed.arm.kinematics import Barrier
-
     h_ref = Barrier(scenario.obstacle_centre).h(traj.q)
     arc_s = float(np.sum(h_ref < 0) * 1e-3)
     rows = []
@@ -144,85 +164,5 @@ def analyze(out_dir: str | Path, names: tuple[str, ...] = DESIGNS,
             row["measured_min_h_m"] = simulate(scenario, make_controller(name), 0).metrics[
                 "min_h_m"]
         rows.append(row)
-    result = {"omega": GRID.tolist(), "designs": rows, "paper_table_iii": PAPER_TABLE_III,
-              "obstacle_arc_s": arc_s}
-    (out / "robustness.json").write_text(json.dumps(result, indent=1) + "\n")
-    (out / "robustness.md").write_text(_markdown(rows, arc_s))
-    _plot(rows, out / "mu_bounds.png")
-    return result
-
-
-def _fmt(value: Any, digits: int = 3) -> str:
-    if value is None:
-        return "n/a"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    return f"{value:.{digits}g}"
-
-
-def _markdown(rows: list[dict[str, Any]], arc_s: float) -> str:
-    lines = [
-        "# Robustness of the synthesized designs (Table III, Fig. 8)",
-        "",
-        "Each design on the model it was certified on (`controllers/synthesized/NAME.plant.npz`);",
-        "`common` columns: the design's tracking part on the classical-mu model (Delta_p plus",
-        "tracking performance), the same model for all. mu_cbf has no row of its own: its linear",
-        "part is `mu`, and the CBF-QP filter is nonlinear, outside what mu analysis covers.",
-        "",
-        "| design | norm T_zw (ours) | norm T_zw (paper) | mu upper | mu lower | mu (paper) "
-        "| RS mu | robust stability | common mu | common RS mu |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        paper = PAPER_TABLE_III.get(r["design"])
-        lines.append(
-            f"| {r['design']} | {_fmt(r['hinf_norm_Tzw'])} | {_fmt(paper[0]) if paper else '-'} "
-            f"| {_fmt(r['mu_upper_peak'])} | {_fmt(r['mu_lower_peak'])} "
-            f"| {_fmt(paper[1]) if paper else '-'} | {_fmt(r['rs_mu_peak'])} "
-            f"| {_fmt(r['robust_stability'])} | {_fmt(r['common_mu_peak'])} "
-            f"| {_fmt(r['common_rs_mu_peak'])} |"
-        )
-    lines += ["", "Paper, cascaded mu-CBF: norm 0.96, mu 0.74, robust stability yes.", ""]
-    preds = [r for r in rows if "safety_prediction" in r]
-    if preds:
-        lines += [
-            "## Safety margin: prediction against MuJoCo",
-            "",
-            "min h ~= alpha h_act - (1 - alpha) depth, depth = 3 cm; alpha at DC and at the",
-            f"obstacle-arc frequency pi / {arc_s:.2f} s. Measured: `paper`, seed 0.",
-            "",
-            "| design | h_act [cm] | alpha DC | predicted min h DC [cm] | alpha arc "
-            "| predicted min h arc [cm] | measured min h [cm] |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for r in preds:
-            p = r["safety_prediction"]
-            lines.append(
-                f"| {r['design']} | {100 * p['activation_m']:.1f} | {p['alpha_dc']:.3f} "
-                f"| {100 * p['predicted_min_h_dc_m']:.2f} | {p['alpha_arc']:.3f} "
-                f"| {100 * p['predicted_min_h_arc_m']:.2f} "
-                f"| {_fmt(100 * r['measured_min_h_m']) if 'measured_min_h_m' in r else '-'} |"
-            )
-    return "\n".join(lines) + "\n"
-
-
-def _plot(rows: list[dict[str, Any]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for r in rows:
-        (line,) = ax.semilogx(GRID, r["mu_upper"], label=f"{r['design']} upper")
-        ax.semilogx(GRID, r["mu_lower"], "--", color=line.get_color(), label=f"{r['design']} lower")
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.set_xlabel("frequency [rad/s]")
-    ax.set_ylabel("mu [-]")
-    ax.set_title("Structured singular value on each design's certified model")
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    fig.savefig(path.with_suffix(".svg"))
-    plt.close(fig)
+    return {"omega": GRID.tolist(), "designs": rows, "paper_table_iii": PAPER_TABLE_III,
+            "obstacle_arc_s": arc_s}

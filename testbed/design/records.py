@@ -1,7 +1,7 @@
 """What a stored design's sidecar records of its synthesis: the D-K run and the cover.
 
-Shared by the velocity designs (:mod:`testbed.design.designs`) and the torque-level ones
-(:mod:`testbed.design.torque_design_run`), so both sidecars carry the same keys.
+Shared by the velocity designs (:mod:`testbed.design.velocity.designs`) and the torque-level ones
+(:mod:`testbed.design.torque.designs`), so both sidecars carry the same keys.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import control as ct
 import numpy as np
 
 from controllers.robust import MusynResult
-from controllers.robust.ucover import UcoverResult
+from controllers.robust.structure.ucover import UcoverResult
 
 
 def dk_record(result: MusynResult) -> dict[str, Any]:

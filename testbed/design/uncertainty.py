@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import logm
 
-from controllers.robust.freqresp import freqresp_batch
+from controllers.robust.statespace.freqresp import freqresp_batch
 from testbed.arm.kinematics import Barrier, position_jacobian
 from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.reference import sample_trajectory
@@ -32,6 +32,12 @@ from testbed.arm.types import Array
 from testbed.design.identify import linearize_outer_loop
 from testbed.design.plants import BarrierLinearization
 from testbed.scenarios import Scenario
+
+#: Grid of the uncertainty cover [rad/s]: below the 1 kHz Nyquist frequency (3142 rad/s).
+COVER_GRID = np.logspace(-1, 3, 60)
+#: Order of the multiplicative cover W_I.
+COVER_ORDER = 2
+
 
 #: Reference times [s] at which the plant family is linearized (across the whole lap).
 FAMILY_TIMES: tuple[float, ...] = (1.5, 2.0, 2.5, 3.5, 5.0, 6.5)

@@ -1,5 +1,3 @@
-"""Rendering and videos (offscreen EGL: ``MUJOCO_GL=egl`` is set here unless already set)."""
+"""Rendering and videos, offscreen (EGL: :mod:`testbed.offscreen`)."""
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")
+import testbed.offscreen  # noqa: F401

@@ -1,21 +1,18 @@
-"""mp4 encoding: mediapy pointed at imageio-ffmpeg's FFmpeg, streaming writers, frame checks.
+"""mp4 files: mediapy pointed at imageio-ffmpeg's FFmpeg, streaming writers, reading back.
 
-:func:`configure_ffmpeg` makes mediapy run the FFmpeg binary bundled with ``imageio-ffmpeg``
-(through a small sh wrapper for FFmpeg >= 9, which removed the ``-vsync`` option mediapy still
-passes). :func:`open_video_writer` opens a streaming H.264 writer and :func:`write_mp4` writes
-a list of frames in one call. :func:`check_fps` and :func:`check_size` validate the frame rate
-and the frame size shared by every writer of :mod:`testbed.media`.
+:func:`configure_ffmpeg` hands mediapy the FFmpeg binary bundled with ``imageio-ffmpeg``.
+:func:`open_video_writer` opens a streaming H.264 writer and :func:`write_mp4` writes a list of
+frames in one call; :func:`read_mp4` reads a video back (through imageio-ffmpeg: mediapy's
+reader passes ``-vsync``, which FFmpeg >= 9 removed). :func:`check_fps` and :func:`check_size`
+validate the frame rate and the frame size shared by every writer of :mod:`testbed.media`.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-import os
-import re
-import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,49 +42,60 @@ def check_size(size: tuple[int, int]) -> None:
                           f"(H.264 needs even sizes), got {size!r}")
 
 
-_VSYNC_SHIM = """#!/bin/sh
-# Written by testbed.render: mediapy 1.2.7 passes -vsync, which FFmpeg 9 removed
-# (google/mediapy PR #88); pass it on as -fps_mode (FFmpeg >= 5.1) to the real binary.
-n=$#
-while [ "$n" -gt 0 ]; do
-  a=$1; shift; n=$((n - 1))
-  if [ "$a" = "-vsync" ] && [ "$n" -gt 0 ]; then
-    v=$1; shift; n=$((n - 1))
-    case "$v" in 0) v=passthrough;; 1) v=cfr;; 2) v=vfr;; esac
-    set -- "$@" -fps_mode "$v"
-  else
-    set -- "$@" "$a"
-  fi
-done
-exec '{exe}' "$@"
-"""
-
-
 @functools.cache
 def configure_ffmpeg() -> str:
-    """Point mediapy at imageio-ffmpeg's bundled binary; return the path mediapy will run.
+    """Point mediapy at imageio-ffmpeg's bundled FFmpeg; return the binary's path.
 
-    With FFmpeg >= 9 (imageio-ffmpeg 0.8.2 bundles 9.0.2) mediapy's ``read_video`` fails on
-    the removed ``-vsync`` option, so mediapy gets a small sh wrapper that rewrites it.
-    Call this before ``mediapy.read_video``; :func:`write_mp4` and the recorder call it.
+    mediapy then writes with that binary (:func:`open_video_writer`, :func:`write_mp4` and the
+    recorder call this). Nothing is written anywhere: the path is handed over as it is.
+    Reading is :func:`read_mp4`'s, not ``mediapy.read_video``'s: mediapy 1.2.7 passes
+    ``-vsync``, which FFmpeg >= 9 (imageio-ffmpeg 0.8.2 bundles 9.0.2) no longer accepts.
     """
     import imageio_ffmpeg
     import mediapy
 
-    exe = imageio_ffmpeg.get_ffmpeg_exe()
-    major = re.match(r"n?(\d+)\.", imageio_ffmpeg.get_ffmpeg_version())
-    if major is not None and int(major.group(1)) >= 9 and "'" not in exe:
-        folder = Path(tempfile.gettempdir()) / f"dsamu-testbed-ffmpeg-{os.getuid()}"
-        folder.mkdir(exist_ok=True)
-        shim, text = folder / "ffmpeg", _VSYNC_SHIM.format(exe=exe)
-        if not shim.is_file() or shim.read_text() != text:
-            tmp = folder / f"ffmpeg.{os.getpid()}.tmp"
-            tmp.write_text(text)
-            tmp.chmod(0o755)
-            os.replace(tmp, shim)  # atomic: concurrent processes never see half a file
-        exe = str(shim)
+    exe = str(imageio_ffmpeg.get_ffmpeg_exe())
     mediapy.set_ffmpeg(exe)
     return exe
+
+
+class Video(NamedTuple):
+    """A video read back: its frames and the frame rate its header states."""
+
+    frames: NDArray[np.uint8]
+    """Shape (n_frames, height, width, 3), RGB."""
+    fps: float
+    """Frame rate [1/s] (0 when the header gives none)."""
+
+
+def read_mp4(path: str | Path) -> Video:
+    """Every frame of a video, (n_frames, height, width, 3) RGB uint8, and its frame rate.
+
+    Decoded with imageio-ffmpeg's bundled FFmpeg (``imageio_ffmpeg.read_frames``), one frame
+    per stored frame (``-fps_mode vfr``, as mediapy reads: none duplicated or dropped).
+
+    Raises
+    ------
+    RenderError
+        The file is missing or FFmpeg cannot read it.
+
+    """
+    import imageio_ffmpeg
+
+    path = Path(path)
+    if not path.is_file():
+        raise RenderError(f"no video at {path}")
+    try:
+        reader = imageio_ffmpeg.read_frames(str(path), pix_fmt="rgb24",
+                                            output_params=["-fps_mode", "vfr"])
+        meta = next(reader)
+        width, height = meta["size"]
+        frames = [np.frombuffer(frame, dtype=np.uint8).reshape(height, width, 3)
+                  for frame in reader]
+    except (OSError, RuntimeError, StopIteration) as exc:
+        raise RenderError(f"{path}: FFmpeg could not read the video ({exc})") from exc
+    stacked = np.stack(frames) if frames else np.empty((0, height, width, 3), dtype=np.uint8)
+    return Video(stacked, float(meta.get("fps") or 0.0))
 
 
 def open_video_writer(path: Path, size: tuple[int, int], fps: float) -> Any:

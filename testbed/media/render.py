@@ -17,41 +17,41 @@ runs at 1 / (fps * stride * dt) = 1.0101 x real time for these defaults.
 Shadows, reflections and multisampling are off: on a CPU they cost most of the frame time
 (docs/rendering.md has the numbers).
 
-Encoding (:func:`configure_ffmpeg`, :func:`write_mp4`) is in :mod:`testbed.media.encode`, the
-overlay drawing (:func:`world_to_pixel`) in :mod:`testbed.media.overlay`, both re-exported
-here; the render-only model copy and the GL context are in :mod:`testbed.media.scene`.
+Encoding and reading back (:func:`configure_ffmpeg`, :func:`write_mp4`, :func:`read_mp4`) are in
+:mod:`testbed.media.encode`, the overlay drawing (:func:`world_to_pixel`) in
+:mod:`testbed.media.overlay`, both re-exported here; the render-only model copy and the GL
+context are in :mod:`testbed.media.scene`.
 """
 
 from __future__ import annotations
 
 import collections
 import math
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from numpy.typing import ArrayLike, NDArray  # noqa: E402
-
-from controllers.base import Controller  # noqa: E402
-from testbed.arm.model import CONTROL_PERIOD_S  # noqa: E402
-from testbed.arm.reference import sample_trajectory  # noqa: E402
-from testbed.errors import RenderError  # noqa: E402
-from testbed.media.encode import (  # noqa: E402
+import testbed.offscreen  # noqa: F401, I001  (before MuJoCo is imported)
+from controllers.base import Controller
+from testbed.arm.model import CONTROL_PERIOD_S
+from testbed.arm.reference import sample_trajectory
+from testbed.errors import RenderError
+from testbed.media.encode import (
     DEFAULT_FPS,
     Frame,
     check_fps,
     check_size,
     configure_ffmpeg,
     open_video_writer,
+    read_mp4,
     write_mp4,
 )
-from testbed.media.overlay import (  # noqa: E402
+from testbed.media.overlay import (
     REFERENCE_RGBA,
     TRAIL_RGBA,
     add_polyline,
@@ -59,14 +59,14 @@ from testbed.media.overlay import (  # noqa: E402
     trail_points,
     world_to_pixel,
 )
-from testbed.media.scene import open_renderer, render_copy  # noqa: E402
-from testbed.runner import simulate  # noqa: E402
-from testbed.runner.log import RunResult  # noqa: E402
-from testbed.runner.plant import compile_scene  # noqa: E402
-from testbed.scenarios import Scenario  # noqa: E402
+from testbed.media.scene import open_renderer, render_copy
+from testbed.runner import simulate
+from testbed.runner.log import RunResult
+from testbed.runner.plant import compile_scene
+from testbed.scenarios import Scenario
 
 __all__ = [
-    "Frame", "VideoInfo", "VideoRecorder", "configure_ffmpeg", "record_run",
+    "Frame", "VideoInfo", "VideoRecorder", "configure_ffmpeg", "read_mp4", "record_run",
     "render_time_per_frame", "world_to_pixel", "write_mp4",
 ]
 

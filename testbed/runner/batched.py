@@ -24,7 +24,7 @@ from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.reference import JointTrajectory, sample_trajectory
 from testbed.errors import ScenarioError
 from testbed.runner.log import RunResult
-from testbed.runner.loop import Lockstep, lockstep
+from testbed.runner.loop import lockstep
 from testbed.scenarios import Scenario
 
 __all__ = ["batch_metrics", "has_batched", "run_batch", "run_scenarios"]
@@ -96,22 +96,6 @@ def _shared_part(scenario: Scenario) -> dict[str, Any]:
     return data
 
 
-class _PerRunDisturbance(Lockstep):
-    """The lockstep loop with each run's own disturbance torque (same on/off window)."""
-
-    def __init__(self, scenarios: Sequence[Scenario], *args: Any, **kwargs: Any) -> None:
-        self.scenarios = list(scenarios)
-        super().__init__(self.scenarios[0], *args, **kwargs)
-
-    def _schedule(self) -> None:
-        """The base schedule, then tau_d per run, shape (n, N, 3), and the union's on/off steps."""
-        super()._schedule()
-        t = self.traj.t[: self.n]
-        self.tau_d = np.stack([s.disturbance.torque(t) for s in self.scenarios], axis=1)
-        on = np.flatnonzero(np.any(self.tau_d != 0, axis=(1, 2)))
-        self.k_on, self.k_off = (int(on[0]), int(on[-1]) + 1) if on.size else (self.n, self.n)
-
-
 def run_scenarios(
     scenarios: Sequence[Scenario],
     controller: Controller | Callable[[], Controller],
@@ -148,8 +132,10 @@ def run_scenarios(
         scenarios[0].path, CONTROL_PERIOD_S, scenarios[0].duration_s)
     realizations = [s.realize(seed) for s, seed in zip(scenarios, seeds, strict=True)]
     policy = _policy(controller, len(seeds), nthread, vectorize)
-    results = _PerRunDisturbance(scenarios, policy, realizations, traj, nthread=nthread,
-                                 keep_logs=keep_logs).run()
+    t = traj.t[: len(traj.t) - 1]  # each run's own disturbance torque, (n, N, 3) [N m]
+    tau_d = np.stack([s.disturbance.torque(t) for s in scenarios], axis=1)
+    results = lockstep(scenarios[0], policy, realizations, traj, nthread=nthread,
+                       keep_logs=keep_logs, disturbance=tau_d)
     for s, r in zip(scenarios, results, strict=True):
         r.scenario, r.metrics["scenario"] = s, s.name
     return results

@@ -24,6 +24,13 @@ class RunLog:
     p_e, p_ref : end-effector and reference positions [m]; h : barrier at the true obstacle [m];
     clearance : distance to the obstacle surface [m]; cpu_s : wall time of each controller call [s].
 
+    Diagnostics, what the controller reported of each step (``controllers.base``; None for a
+    controller that reports no such channel):
+    safety_active : bool, its safety mechanism acted (a filter's constraint bound, a safety
+    signal was non-zero, an MPC plan rested on its obstacle rows);
+    mpc_qp : bool, the step solved a QP (False: MPC's exact unconstrained shortcut);
+    safety_kind : what ``safety_active`` marks for this controller ("" without it).
+
     """
 
     t: Array
@@ -38,6 +45,9 @@ class RunLog:
     h: Array
     clearance: Array
     cpu_s: Array
+    safety_active: Array | None = None
+    mpc_qp: Array | None = None
+    safety_kind: str = ""
 
 
 @dataclass

@@ -7,16 +7,22 @@ one period (``Batch.rollout``, in C with the GIL released), recording the actuat
 the first substep. :func:`testbed.runner.simulate` is this loop with N = 1 and the controller
 itself as the policy; :func:`testbed.runner.run_batch` is it with N seeds.
 
-Divergence ends a run early and is recorded, never raised: a MuJoCo warning (bad ctrl, qacc,
-qvel or qpos) stops that plant at once and the run keeps the steps before it (never MuJoCo's
-reset state), with the time of the step it failed in; a non-finite state, a joint speed above
-:data:`RUNAWAY_SPEED`, a non-finite command, or a tracking error above
-:data:`UNSTABLE_ERROR_M` (a loop that stopped tracking: "unstable") is checked every
-:data:`CHECK_EVERY` steps. Failure times come from the step count, not from MuJoCo's clock.
+The steps of a period are public, and :meth:`Lockstep.run` is nothing but them in a loop, so a
+caller that brings its own commands (the Gymnasium env, :mod:`testbed.envs.gymnasium`) steps
+the same loop: :meth:`~Lockstep.begin` (the plants on the reference start), then per period
+:meth:`~Lockstep.observe` (log the true state, return the measured one),
+:meth:`~Lockstep.act` (the policy's commands, timed, and its diagnostics logged) and
+:meth:`~Lockstep.advance` (the command and disturbance written, the physics of one period, the
+divergence checks), while :attr:`~Lockstep.running`; :meth:`~Lockstep.results` at any time.
+
+Divergence ends a run early and is recorded, never raised (:mod:`testbed.runner.divergence`:
+MuJoCo's bad-state warnings at once, non-finite or runaway states, non-finite commands and lost
+tracking every ``CHECK_EVERY`` steps).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -24,40 +30,20 @@ from typing import Any
 import mujoco
 import mujoco.batch
 import numpy as np
-from numpy.typing import NDArray
 
+from controllers.base import DIAGNOSTIC_CHANNELS, SAFETY_ACTIVE
 from controllers.batched import BatchPolicy
-from testbed.arm.kinematics import end_effector_offset
-from testbed.arm.model import CONTROL_PERIOD_S, actuator_ids, substeps
+from testbed.arm.model import actuator_ids, substeps
 from testbed.arm.reference import JointTrajectory
 from testbed.arm.types import Array
-from testbed.errors import ModelError
+from testbed.errors import ControllerError, ModelError
 from testbed.runner.context import make_contexts
+from testbed.runner.divergence import CHECK_EVERY, Runs
 from testbed.runner.log import RunLog, RunResult
 from testbed.runner.metrics import finish_run
 from testbed.runner.plant import SinglePlant, batch_plant, make_plant
 from testbed.scenarios import Realization, Scenario
 
-#: Joint speed beyond which the run counts as diverged [rad/s].
-RUNAWAY_SPEED = 50.0
-#: End-effector tracking error beyond which the run counts as unstable [m]: four times the
-#: largest error of any design on ``paper`` (about 7 cm, on the obstacle detour), and twice the
-#: path's radius, so a loop still tracking never reaches it.
-UNSTABLE_ERROR_M = 0.3
-#: Steps between the state and command checks.
-CHECK_EVERY = 10
-#: MuJoCo warnings that end a run.
-BAD_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADCTRL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-)
-_BAD = sorted(int(w) for w in BAD_WARNINGS)
-if _BAD != list(range(_BAD[0], _BAD[0] + len(_BAD))):  # one slice of the counters: a cheap view
-    raise ImportError(f"MuJoCo's bad-state warnings are not contiguous: {_BAD}")
-#: The bad-state warnings as a slice of ``Batch.warning[:, :, 1]`` (the counters).
-_BAD_SLICE = slice(_BAD[0], _BAD[-1] + 1)
 #: Control steps of sensor noise drawn per run at a time (bounds the noise buffer's memory).
 _NOISE_BLOCK = 1000
 #: ``frame_callback(model, data, k)``: called after every control step of a single run.
@@ -66,6 +52,11 @@ FrameCallback = Callable[[mujoco.MjModel, mujoco.MjData, int], None]
 
 class Lockstep:
     """One lockstep run of a policy over N realizations (build it, then :meth:`run`).
+
+    Or step it yourself, as :meth:`run` does (module docstring): :meth:`begin`, then while
+    :attr:`running` :meth:`observe`, :meth:`act` (or commands of your own) and :meth:`advance`;
+    under ``np.errstate(all="ignore")`` as :meth:`run`, since diverging runs are detected, not
+    warned about. :attr:`k` is the step the next :meth:`observe` logs.
 
     Parameters
     ----------
@@ -83,13 +74,17 @@ class Lockstep:
         Keep each run's per-step log in its result (else only the metrics).
     frame_callback : callable, optional
         ``frame_callback(model, data, k)`` after every control step; N must be 1.
+    disturbance : array, optional
+        The disturbance torque per step [N m], (n, 3) for every run or (n, N, 3) per run (n
+        = len(traj.t) - 1); default the scenario's.
 
     """
 
     def __init__(self, scenario: Scenario, policy: BatchPolicy,
                  realizations: Sequence[Realization], traj: JointTrajectory, *,
                  nthread: int = 0, keep_logs: bool = True,
-                 frame_callback: FrameCallback | None = None) -> None:
+                 frame_callback: FrameCallback | None = None,
+                 disturbance: Array | None = None) -> None:
         self.scenario, self.policy, self.traj = scenario, policy, traj
         self.realizations, self.keep_logs = list(realizations), keep_logs
         nsim = len(self.realizations)
@@ -109,67 +104,112 @@ class Lockstep:
         policy.reset(make_contexts(scenario, self.realizations, traj, base))
         self.command = self.batch.bind("ctrl")[:, acts[0] : acts[0] + 3]
         self.n, self.n_sub = len(traj.t) - 1, substeps(base)
-        self._schedule()
+        self.k = 0
+        self._schedule(disturbance, nsim)
+        self.noisy = bool(np.any(self.scenario.noise.std > 0))
+        self.channels = tuple(policy.diagnostics) if keep_logs else ()  # logged diagnostics
+        if not set(self.channels) <= set(DIAGNOSTIC_CHANNELS):
+            raise ControllerError(f"{policy.name}: diagnostics {self.channels} are not among "
+                                  f"the log's channels {DIAGNOSTIC_CHANNELS}")
         self._buffers(nsim)
 
-    def _schedule(self) -> None:
+    def _schedule(self, disturbance: Array | None, nsim: int) -> None:
         """The disturbance torque per step and the steps it switches on and off."""
-        self.tau_d = self.scenario.disturbance.torque(self.traj.t[: self.n])
-        on = np.flatnonzero(np.any(self.tau_d != 0, axis=1))
-        self.k_on, self.k_off = (int(on[0]), int(on[-1]) + 1) if on.size else (self.n, self.n)
-        self.noisy = bool(np.any(self.scenario.noise.std > 0))
+        n = self.n
+        tau_d = (self.scenario.disturbance.torque(self.traj.t[:n]) if disturbance is None
+                 else np.asarray(disturbance, dtype=float))
+        if tau_d.shape not in ((n, 3), (n, nsim, 3)):
+            raise ModelError(f"disturbance must be ({n}, 3) or ({n}, {nsim}, 3) [N m], got "
+                             f"shape {tau_d.shape}")
+        self.tau_d = tau_d
+        on = np.flatnonzero(np.any(tau_d != 0, axis=tuple(range(1, tau_d.ndim))))
+        self.k_on, self.k_off = (int(on[0]), int(on[-1]) + 1) if on.size else (n, n)
 
     def _buffers(self, nsim: int) -> None:
         n = self.n
         self.state = np.empty((n, nsim, 6))  # true [q; qdot] at each control instant
         self.meas = np.empty((n, nsim, 6)) if self.noisy and self.keep_logs else None
         self.meas_row = np.empty((nsim, 6))
-        self.u, self.tau, self.cpu = np.empty((n, nsim, 3)), np.empty((n, nsim, 3)), \
-            np.empty((n, nsim))
+        self.u, self.tau = np.empty((n, nsim, 3)), np.empty((n, nsim, 3))
+        self.cpu = np.zeros((n, nsim))  # stays 0 where no policy is timed (commands from outside)
+        self.diag = np.zeros((n, nsim, len(self.channels)), dtype=bool) if self.channels else None
         self.noise = np.empty((0, nsim, 6))
-        self.active = np.ones(nsim, dtype=bool)
-        self.ids: NDArray[np.int32] | None = None  # the active runs, None while all are
+        self.runs = Runs(nsim, n)  # which runs go on, why the others stopped
         self.record = {"qfrc_actuator": np.empty((nsim, self.n_sub, 3))}
-        self.k_run = np.full(nsim, n)
-        self.failures: list[str | None] = [None] * nsim
 
     def run(self) -> list[RunResult]:
         """Step every run to the end (or its failure); one result per realization."""
+        with np.errstate(all="ignore"):  # diverging runs are detected, not warned about
+            self.begin()
+            while self.running:
+                self.advance(self.act(self.observe()))
+        return self.results()
+
+    @property
+    def running(self) -> bool:
+        """Whether a step is left to take: some run still active and k < n."""
+        return bool(self.runs.n_active) and self.k < self.n
+
+    @property
+    def failures(self) -> list[str | None]:
+        """Why each run stopped early (None: it did not, so far)."""
+        return self.runs.failures
+
+    def begin(self) -> None:
+        """Start every run: the plants on the reference start (q_d, qdot_d of step 0), k = 0."""
         batch, traj = self.batch, self.traj
-        qpos, qvel = self._qpos, self._qvel = batch.bind("qpos"), batch.bind("qvel")
-        qfrc_applied, policy, clock = batch.bind("qfrc_applied"), self.policy, time.perf_counter
+        self._qpos, self._qvel = batch.bind("qpos"), batch.bind("qvel")
+        self._qfrc = batch.bind("qfrc_applied")
         batch.reset()
-        qpos[:] = traj.q[0]
-        qvel[:] = traj.qdot[0]
+        self._qpos[:] = traj.q[0]
+        self._qvel[:] = traj.qdot[0]
         batch.forward()
         # (run, warning, [lastinfo, number]): a live view of the bad-state counters
         counts = batch.warning_counts if isinstance(batch, SinglePlant) else batch.warning[:, :, 1]
-        self._bad = counts[:, _BAD_SLICE]
-        self.warned = self._bad.copy()
-        self._warned_bytes = self.warned.tobytes()  # a sub-microsecond per-step comparison
-        self.n_active = len(self.realizations)
-        with np.errstate(all="ignore"):  # diverging runs are detected, not warned about
-            for k in range(self.n):
-                row = self.state[k]
-                row[:, :3] = qpos
-                row[:, 3:] = qvel
-                meas = self._measure(k, row) if self.noisy else row
-                start = clock()
-                u = policy.step(k, meas)
-                elapsed = clock() - start
-                self.cpu[k] = policy.cpu_s if policy.cpu_s is not None else elapsed / self.n_active
-                self.u[k] = u
-                self.command[:] = u
-                if self.k_on <= k < self.k_off:
-                    qfrc_applied[:] = self.tau_d[k]
-                elif k == self.k_off:
-                    qfrc_applied[:] = 0.0
-                self._advance(k)
-                if k % CHECK_EVERY == CHECK_EVERY - 1 or k == self.n - 1:
-                    self._check(k)
-                if not self.n_active:
-                    break
-        return self._results()
+        self.runs.watch(counts)
+        self.k = 0
+
+    def observe(self) -> Array:
+        """Log the true states of step k; the measured states (N, 6) = [q; qdot] [rad, rad/s].
+
+        The array is the loop's own (a log row or a buffer): read it before the next call.
+        """
+        k = self.k
+        row = self.state[k]
+        row[:, :3] = self._qpos
+        row[:, 3:] = self._qvel
+        return self._measure(k, row) if self.noisy else row
+
+    def act(self, meas: Array) -> Array:
+        """The policy's commands (N, 3) for step k; its time and diagnostics logged."""
+        k, policy = self.k, self.policy
+        start = time.perf_counter()
+        u = policy.step(k, meas)
+        elapsed = time.perf_counter() - start
+        self.cpu[k] = policy.cpu_s if policy.cpu_s is not None else elapsed / self.runs.n_active
+        if self.diag is not None:
+            policy.diagnose(self.diag[k])
+        return u
+
+    def advance(self, u: Array) -> None:
+        """Step k with commands ``u`` (N, 3), then k + 1.
+
+        The commands are logged and written with the disturbance torque, the active runs take
+        one control period of physics, and the runs that diverged stop.
+        """
+        k = self.k
+        self.u[k] = u
+        self.command[:] = u
+        if self.k_on <= k < self.k_off:
+            self._qfrc[:] = self.tau_d[k]
+        elif k == self.k_off:
+            self._qfrc[:] = 0.0
+        self._physics(k)
+        if k % CHECK_EVERY == CHECK_EVERY - 1 or k == self.n - 1:
+            window = self.u[k - (k % CHECK_EVERY) : k + 1]
+            if self.runs.check(k, self._qpos, self._qvel, window, self.traj.p[k + 1]):
+                self._resize()
+        self.k = k + 1
 
     def _measure(self, k: int, row: Array) -> Array:
         """The measured states of step k: true state plus each run's own noise stream."""
@@ -183,25 +223,23 @@ class Lockstep:
         np.add(row, self.noise[j], out=meas)
         return meas
 
-    def _advance(self, k: int) -> None:
+    def _physics(self, k: int) -> None:
         """One control period of physics for the active runs; the torque of its first substep."""
-        ids = self.ids
+        ids = self.runs.ids
         try:
             self.batch.rollout(self.n_sub, record=("qfrc_actuator",), ids=ids, out=self.record)
         except mujoco.batch.SimulationError as exc:
-            warned = [int(i) for i in exc.ids]
+            raised = [int(i) for i in exc.ids]
         else:
-            warned = []
+            raised = []
         first = self.record["qfrc_actuator"][:, 0]
         if ids is None:
             self.tau[k] = first
         else:
             self.tau[k, ids] = first
-        if warned or self._bad.tobytes() != self._warned_bytes:  # MuJoCo flagged a bad state
-            rose = (self._bad > self.warned).any(axis=1) & self.active
-            rose[warned] = self.active[warned]
-            self._stop_warned(k, np.flatnonzero(rose).tolist())
-        if self.frame_callback is not None and self.active[0]:
+        if self.runs.warned_in(k, raised):  # MuJoCo flagged a bad state
+            self._resize()
+        if self.frame_callback is not None and self.runs.active[0]:
             plant = self.batch
             if isinstance(plant, SinglePlant):
                 self.frame_callback(plant.model, plant.data, k)
@@ -211,79 +249,37 @@ class Lockstep:
                 mujoco.mj_forward(model, data)
                 self.frame_callback(model, data, k)
 
-    def _stop_warned(self, k: int, runs: Sequence[int]) -> None:
-        """End the runs whose MuJoCo warning counters rose during step k (kept: steps < k)."""
-        t = k * CONTROL_PERIOD_S
-        for i in runs:
-            rose = np.flatnonzero(self._bad[i] > self.warned[i])
-            name = mujoco.mjtWarning(_BAD[int(rose[0])]).name if rose.size else "warning"
-            self.failures[i] = f"MuJoCo warning {name} in the step at t = {t:.3f} s"
-            self.k_run[i] = k
-        self._deactivate(runs)
+    def _resize(self) -> None:
+        """The rollout's record buffer for the runs now active."""
+        self.record = {"qfrc_actuator": np.empty((self.runs.n_active, self.n_sub, 3))}
 
-    def _deactivate(self, runs: Sequence[int]) -> None:
-        self.active[list(runs)] = False
-        ids = np.flatnonzero(self.active).astype(np.int32)
-        self.ids, self.n_active = ids, int(ids.size)
-        self.record = {"qfrc_actuator": np.empty((int(ids.size), self.n_sub, 3))}
-
-    def _check(self, k: int) -> None:
-        """End the runs with a non-finite state or command, or a runaway joint, after step k.
-
-        Cheap on the healthy path (it runs every ``CHECK_EVERY`` steps): a few whole-array
-        reductions; the reasons are worked out only for the runs that fail.
-        """
-        ids = self.ids
-        qpos, qvel = (self._qpos, self._qvel) if ids is None else (self._qpos[ids],
-                                                                   self._qvel[ids])
-        window = self.u[k - (k % CHECK_EVERY) : k + 1]
-        u_ok = np.isfinite(window if ids is None else window[:, ids]).all(axis=(0, 2))
-        speed = np.abs(qvel).max(axis=1)
-        ref = self.traj.p[k + 1]
-        error = end_effector_offset(qpos[:, 0], qpos[:, 1], qpos[:, 2], ref[0], ref[1], np.cos,
-                                    np.sin, np.hypot)[2]
-        bad = (~(speed <= RUNAWAY_SPEED) | ~np.isfinite(qpos).all(axis=1) | ~u_ok
-               | ~(error <= UNSTABLE_ERROR_M))  # NaN compares False: bad
-        if not bad.any():
-            return
-        idx = np.flatnonzero(self.active) if ids is None else ids
-        finite = np.asarray(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
-        u_ok = np.asarray(u_ok)
-        for j in np.flatnonzero(bad):
-            self.failures[int(idx[j])] = self._reason(k, bool(finite[j]), float(speed[j]),
-                                                      bool(u_ok[j]), float(error[j]))
-            self.k_run[int(idx[j])] = k + 1
-        self._deactivate(idx[bad].tolist())
-
-    @staticmethod
-    def _reason(k: int, finite: bool, speed: float, u_ok: bool, error: float) -> str:
-        """Why a run failed the check after step k (the first reason that applies)."""
-        t = (k + 1) * CONTROL_PERIOD_S
-        if not finite:
-            return f"non-finite state at t = {t:.3f} s"
-        if speed > RUNAWAY_SPEED:
-            return f"runaway joint speed {speed:.1f} rad/s > {RUNAWAY_SPEED} at t = {t:.3f} s"
-        if not u_ok:
-            return f"controller returned a non-finite command near t = {k * CONTROL_PERIOD_S:.3f} s"
-        return (f"unstable: tracking error {error:.3f} m > {UNSTABLE_ERROR_M} m at "
-                f"t = {t:.3f} s")
-
-    def _results(self) -> list[RunResult]:
+    def results(self) -> list[RunResult]:
+        """One result per realization over the steps run so far (k, or up to its failure)."""
         policy, results = self.policy, []
         for i, real in enumerate(self.realizations):
-            kr = int(self.k_run[i])
+            kr = min(int(self.runs.k_run[i]), self.k)
             run_state = np.ascontiguousarray(self.state[:kr, i])  # the (N, 6) layout of a run
             measured = run_state if self.meas is None else np.ascontiguousarray(self.meas[:kr, i])
             result = finish_run(
                 self.scenario, policy.name, policy.command_level, real.seed, real, self.traj,
                 state=run_state, measured=measured, u=np.ascontiguousarray(self.u[:kr, i]),
                 tau=np.ascontiguousarray(self.tau[:kr, i]),
-                cpu=np.ascontiguousarray(self.cpu[:kr, i]), failure=self.failures[i],
+                cpu=np.ascontiguousarray(self.cpu[:kr, i]), failure=self.runs.failures[i],
             )
             if not self.keep_logs:
                 result.log = EMPTY_LOG
+            elif self.diag is not None:
+                result.log = self._with_diagnostics(result.log, i, kr)
             results.append(result)
         return results
+
+    def _with_diagnostics(self, log: RunLog, i: int, kr: int) -> RunLog:
+        """Run i's log with the diagnostics of its ``kr`` steps."""
+        assert self.diag is not None
+        flags = {c: np.ascontiguousarray(self.diag[:kr, i, j])
+                 for j, c in enumerate(self.channels)}
+        kind = self.policy.safety_kind if SAFETY_ACTIVE in flags else ""
+        return dataclasses.replace(log, safety_kind=kind, **flags)
 
 
 def lockstep(scenario: Scenario, policy: BatchPolicy, realizations: Sequence[Realization],
@@ -293,4 +289,7 @@ def lockstep(scenario: Scenario, policy: BatchPolicy, realizations: Sequence[Rea
 
 
 #: The log a result keeps when only its metrics were asked for.
-EMPTY_LOG = RunLog(*(np.zeros(0) for _ in range(12)))
+_NO_STEPS = np.zeros(0)
+EMPTY_LOG = RunLog(t=_NO_STEPS, q=_NO_STEPS, qdot=_NO_STEPS, q_d=_NO_STEPS, q_measured=_NO_STEPS,
+                   u=_NO_STEPS, tau=_NO_STEPS, p_e=_NO_STEPS, p_ref=_NO_STEPS, h=_NO_STEPS,
+                   clearance=_NO_STEPS, cpu_s=_NO_STEPS)

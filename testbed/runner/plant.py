@@ -1,7 +1,7 @@
 """The simulated plant of one scenario realization, and the scene compiled per scenario.
 
 The scene is ``assets/arm3/scene.xml``; :func:`compile_scene` moves the obstacle and the
-reference markers to the scenario's values with ``dm_control.mjcf`` (no XML string editing).
+reference markers to the scenario's values on a ``mujoco.MjSpec`` (no XML string editing).
 :func:`make_plant` returns the *simulated* model for one realization (perturbed masses and
 inertias, actuator level, torque limits). Controllers never see it: they get
 :class:`testbed.arm.model.NominalArm`.
@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import functools
 from collections.abc import Sequence
+from typing import TypeVar
 
 import mujoco
 import mujoco.batch
@@ -50,28 +51,41 @@ def reference_marker_positions(scenario: Scenario) -> Array:
 def compile_scene(scenario: Scenario) -> mujoco.MjModel:
     """Compile scene.xml with the obstacle and reference markers placed for ``scenario``.
 
-    The result is cached per scenario; callers that modify it must copy it first
+    The scene is edited as a ``mujoco.MjSpec`` (bodies, geoms and sites found by name) and
+    compiled once; elements keep scene.xml's order as MuJoCo reads it (the included arm
+    first), so ids equal ``MjModel.from_xml_path(SCENE_XML)``'s; address them by name. The
+    result is cached per scenario, so callers that modify it must copy it first
     (:func:`make_plant` does).
-    """
-    from dm_control import mjcf
 
-    root = mjcf.from_path(str(SCENE_XML))
-    obstacle = root.find("body", "obstacle")
-    if obstacle is None:
-        raise ModelError(f"{SCENE_XML} has no body named 'obstacle'")
+    Raises
+    ------
+    ModelError
+        scene.xml lacks the obstacle body, one of its geoms or a reference marker site.
+
+    """
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     cx, cy = scenario.obstacle_centre
-    obstacle.pos = [cx, cy, ARM_PLANE_Z]
+    _named(spec.body("obstacle"), "body", "obstacle").pos = [cx, cy, ARM_PLANE_Z]
     radius = scenario.obstacle.radius
-    obstacle.find("geom", "obstacle_visual").size = [radius, 0.1]
-    obstacle.find("geom", "safety_ring").size = [radius + scenario.obstacle.safety_distance, 0.001]
+    # Cylinders: size = (radius, half height) [m]; the unused third entry stays as parsed.
+    _named(spec.geom("obstacle_visual"), "geom", "obstacle_visual").size[:2] = [radius, 0.1]
+    _named(spec.geom("safety_ring"), "geom", "safety_ring").size[:2] = [
+        radius + scenario.obstacle.safety_distance, 0.001]
     for i, pos in enumerate(reference_marker_positions(scenario)):
-        marker = root.find("site", f"ref_{i:02d}")
-        if marker is None:
-            raise ModelError(f"{SCENE_XML} has no reference marker site 'ref_{i:02d}'")
-        marker.pos = pos
-    model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+        _named(spec.site(f"ref_{i:02d}"), "reference marker site", f"ref_{i:02d}").pos = pos
+    model = spec.compile()
     check_timing(model)
     return model
+
+
+_Element = TypeVar("_Element")
+
+
+def _named(element: _Element | None, kind: str, name: str) -> _Element:
+    """``element`` (a spec's lookup by ``name``), or ModelError when scene.xml has none."""
+    if element is None:
+        raise ModelError(f"{SCENE_XML} has no {kind} named {name!r}")
+    return element
 
 
 def scale_links(model: mujoco.MjModel, mass_scale: Sequence[float] | Array,
@@ -221,7 +235,7 @@ class SinglePlant:
 
     A batch of one costs about twice the physics of a bare ``MjData`` per control step (the
     rollout call and its checks); a single run steps ``mj_step`` directly, with the same
-    numbers bit for bit (tests/test_batch.py).
+    numbers bit for bit (tests/runner/test_batch.py).
     """
 
     nsim = 1

@@ -6,7 +6,8 @@ deterministic output: change one and the reference numbers change.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from testbed.study.paper import VALUE_TOLERANCE
@@ -132,3 +133,41 @@ def jsonable(value: Any, *, strict: bool = False) -> Any:
         raise TypeError(f"not JSON serializable: {type(value).__name__}")
     return str(value)
 
+
+
+#: The metrics of ``python -m testbed run``'s table: key, column label, scale to its unit.
+METRICS_COLUMNS: tuple[tuple[str, str, float], ...] = (
+    ("rmse_m", "RMSE [mm]", 1e3),
+    ("max_error_m", "max err [mm]", 1e3),
+    ("settling_time_s", "settle [s]", 1.0),
+    ("min_h_m", "min h [mm]", 1e3),
+    ("min_clearance_m", "min clear [mm]", 1e3),
+    ("collision", "collision", 1.0),
+    ("diverged", "diverged", 1.0),
+    ("tv_u", "TV(u)", 1.0),
+    ("cpu_ms_mean", "cpu mean [ms]", 1.0),
+    ("cpu_ms_p95", "cpu p95 [ms]", 1.0),
+    ("cpu_ms_max", "cpu max [ms]", 1.0),
+)
+
+
+def metrics_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """A plain-text table of run metrics (:mod:`testbed.runner.metrics`), one row per run.
+
+    Each cell is :func:`number` of the metric at 4 significant digits in its column's unit;
+    ``nan`` stays ``nan``.
+    """
+    header = ["controller"] + [label for _, label, _ in METRICS_COLUMNS]
+    body = [[str(r["controller"])] + [_cell(r.get(k), s) for k, _, s in METRICS_COLUMNS]
+            for r in rows]
+    widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
+    lines = ["  ".join(cell.rjust(w) for cell, w in zip(line, widths, strict=True))
+             for line in [header, *body]]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _cell(value: Any, scale: float) -> str:
+    if isinstance(value, float) and math.isnan(value):
+        return "nan"
+    return number(value, scale, digits=4)

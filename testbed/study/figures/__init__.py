@@ -23,12 +23,12 @@ from testbed.study.figures.common import DPI, PATH_CONTROLLERS, FigureFiles
 from testbed.study.figures.monte_carlo import plot_monte_carlo
 from testbed.study.figures.mu import plot_mu_bounds
 from testbed.study.figures.time_series import plot_barrier, plot_tracking_error
-from testbed.study.figures.torque import cbf_activity, plot_torque_surfaces, safety_activity
+from testbed.study.figures.torque import logged_activity, plot_torque_surfaces
 from testbed.study.figures.workspace import arm_points, plot_paths, plot_safe_set
 
-__all__ = ["PATH_CONTROLLERS", "FigureFiles", "arm_points", "cbf_activity", "make_all_figures",
-           "plot_barrier", "plot_monte_carlo", "plot_mu_bounds", "plot_paths", "plot_safe_set",
-           "plot_torque_surfaces", "plot_tracking_error", "safety_activity"]
+__all__ = ["PATH_CONTROLLERS", "FigureFiles", "arm_points", "logged_activity",
+           "make_all_figures", "plot_barrier", "plot_monte_carlo", "plot_mu_bounds", "plot_paths",
+           "plot_safe_set", "plot_torque_surfaces", "plot_tracking_error"]
 
 
 def make_all_figures(runs: Mapping[str, RunResult], robustness: Mapping[str, Any] | None,

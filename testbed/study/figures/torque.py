@@ -1,12 +1,13 @@
 """Fig. 9: applied torque against time and clearance, and where the safety mechanism acts.
 
-Safety acting is read off the logs: the CBF constraint binding (:func:`cbf_activity`) or the
-DSA-mu safety signal on (:func:`safety_activity`).
+Where safety acts is what the controller itself reported, step by step, in the run log
+(``RunLog.safety_active``, with ``RunLog.safety_kind`` saying what it marks: the CBF filter's
+constraint binding, the DSA-mu safety signal on, MPC's obstacle rows binding; see
+``controllers.base``): read, never re-derived from the log with default parameters.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -15,69 +16,35 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from controllers.cbf import DEFAULT_DISTANCE_MARGIN, DEFAULT_GAMMA_CBF
-from testbed.arm.kinematics import Barrier
 from testbed.runner.log import RunResult
 from testbed.study.figures.common import DPI, MM, OBST, RING, FigureFiles, pick, save
 
-#: Residual |grad h . u - b| [m/s] below which the CBF constraint is read as binding: binding
-#: steps sit at <= 1e-9 (the QP's accuracy), free steps at >= 1e-3 on `paper` (measured).
-ACTIVE_TOL = 1e-6
 #: Controllers per row of Fig. 9 (each takes a colour-map panel above a ||tau||(t) panel).
 TORQUE_COLUMNS = 3
 
 
-def _believed_barrier(run: RunResult) -> Barrier:
-    belief = (run.realization.obstacle_belief if run.realization is not None
-              else np.asarray(run.scenario.obstacle_centre))
-    obs = run.scenario.obstacle
-    return Barrier((float(belief[0]), float(belief[1])), obs.radius, obs.safety_distance)
+def logged_activity(run: RunResult) -> tuple[NDArray[np.bool_] | None, str | None]:
+    """The steps where the run's safety mechanism acted, as its controller logged them.
 
+    Returns
+    -------
+    active : array of bool (N,) or None
+        ``run.log.safety_active``; None when the controller reports no safety diagnostics.
+    kind : str or None
+        What it marks (``run.log.safety_kind``), None with ``active``.
 
-def cbf_activity(run: RunResult, *, gamma: float = DEFAULT_GAMMA_CBF,
-                 distance_margin: float = DEFAULT_DISTANCE_MARGIN,
-                 tol: float = ACTIVE_TOL) -> NDArray[np.bool_]:
-    """Steps where the CBF filter's constraint binds, read from the log of a filtered run.
-
-    The filter returns u with a . u >= b, a = grad h(q) [m/rad], b = -gamma (h(q) - d_m)
-    [m/s], at the measured q and the believed obstacle; it moves u_nom only when the constraint
-    binds, and then a . u = b to solver accuracy. So the steps with |a . u - b| < ``tol`` [m/s]
-    are the active ones (equal to ``CBFFilter.stats.active``, tested). ``gamma`` [1/s] and
-    ``distance_margin`` [m] must be the filter's (defaults: those of ``mu_cbf``).
     """
-    barrier = _believed_barrier(run)
-    q = run.log.q_measured
-    residual = np.einsum("ij,ij->i", barrier.gradient(q), run.log.u) + gamma * (
-        barrier.h(q) - distance_margin)
-    return np.abs(residual) < tol
-
-
-def safety_activity(run: RunResult, activation_m: float) -> NDArray[np.bool_]:
-    """Steps where a DSA-mu safety signal is on: believed h(q_measured) < ``activation_m`` [m]."""
-    return _believed_barrier(run).h(run.log.q_measured) < activation_m
-
-
-def _safety_activation(name: str) -> float | None:
-    """``activation_m`` [m] of a synthesized controller's safety input, None without one."""
-    from controllers.registry import SYNTHESIZED_DIR
-
-    sidecar = SYNTHESIZED_DIR / f"{name}.json"
-    if not sidecar.is_file():
-        return None
-    params = json.loads(sidecar.read_text()).get("input_params", {})
-    value = params.get("safety_signal", {}).get("activation_m")
-    return None if value is None else float(value)
+    active = run.log.safety_active
+    if active is None:
+        return None, None
+    return np.asarray(active, dtype=bool), run.log.safety_kind or "safety acting"
 
 
 def _activity(run: RunResult, name: str, given: Mapping[str, NDArray[np.bool_]] | None
               ) -> tuple[NDArray[np.bool_] | None, str | None]:
     if given is not None and name in given:
         return np.asarray(given[name], dtype=bool), "given"
-    if name.endswith("_cbf"):
-        return cbf_activity(run), "CBF constraint binding"
-    if (h_act := _safety_activation(name)) is not None:
-        return safety_activity(run, h_act), f"safety signal on (h < {MM * h_act:g} mm)"
-    return None, None
+    return logged_activity(run)
 
 
 def plot_torque_surfaces(runs: Mapping[str, RunResult], path: str | Path,
@@ -88,9 +55,9 @@ def plot_torque_surfaces(runs: Mapping[str, RunResult], path: str | Path,
 
     Top: each step a point at (t, clearance to the obstacle surface) coloured by ||tau||_2
     (log scale, shared). Bottom: ||tau||(t). Steps where safety acts are marked (black in the
-    top row, shaded in the bottom one): the CBF constraint binding (:func:`cbf_activity`, for
-    names ending in ``_cbf``) or the DSA-mu safety signal on (:func:`safety_activity`, for
-    designs with a ``safety_signal`` input), unless ``activity`` gives them per name.
+    top row, shaded in the bottom one): those the controller logged as ``safety_active``
+    (:func:`logged_activity`; a CBF filter's binding steps, a DSA-mu safety signal's, MPC's
+    binding obstacle rows), unless ``activity`` gives them per name.
     ``data[name]``: ``t_s``, ``clearance_m``, ``tau_nm`` (N, 3), ``tau_norm_nm``,
     ``safety_active`` (bool (N,) or None) and ``activity_kind``.
     """

@@ -83,7 +83,7 @@ def build_ledger(r: Comparison) -> list[Entry]:
     Parameters
     ----------
     r : Comparison
-        The comparison dict of :func:`testbed.study.compare.run_study` (``controllers``,
+        The comparison dict of :func:`testbed.study.compare.study.run_study` (``controllers``,
         ``single``, ``table_v``, ``robustness``, ``cpu_single_run``, ``definitions``, ``runs``).
 
     Returns

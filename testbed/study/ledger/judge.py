@@ -24,7 +24,7 @@ from testbed.study.fmt import DOES_NOT_HOLD, HOLDS, MISSING, NOT_COMPARABLE
 Entry = dict[str, str]
 #: What a claim's measurement returns: (ours, verdict, reason).
 Measured = tuple[str, str, str]
-#: The comparison dict of :func:`testbed.study.compare.run_study` (``r``).
+#: The comparison dict of :func:`testbed.study.compare.study.run_study` (``r``).
 Comparison = Mapping[str, Any]
 #: A claim family: the comparison dict -> its ledger entries.
 Claims = Callable[[Comparison], list[Entry]]

@@ -140,7 +140,7 @@ def render_markdown(r: Comparison) -> str:
     Parameters
     ----------
     r : Comparison
-        The dict of :func:`testbed.study.compare.run_study`, ``ledger`` included.
+        The dict of :func:`testbed.study.compare.study.run_study`, ``ledger`` included.
 
     Returns
     -------

@@ -1,6 +1,6 @@
 """Claims judged at matched safety: every design at the smallest knob value with no violation.
 
-Numbers come from ``r["matched"]``, the data of :func:`testbed.study.frontier_files.frontier_dict`
+Numbers come from ``r["matched"]``, the data of :func:`testbed.study.frontier.store.frontier_dict`
 (``python -m testbed frontier``): each safety-aware controller at the smallest value of its one
 safety knob with zero violations (min h < 0 at the true obstacle, or a failed run) over the
 same N seeds, its mean RMSE [m], and beside it the belief-aware ideal (the tracker of the
@@ -15,7 +15,7 @@ judged for both realizations of DSA-mu against both cascades, and every line say
 - ``mu_cbf``: the paper's cascade; ``mu_cbf_aw``: the strongest cascade (anti-windup).
 
 Success is relative to the ideal on the same seed (``success_rate_vs_ideal``, rule in
-:data:`testbed.study.frontier.SUCCESS_RATIO_TO_IDEAL`), fixed before the sweep was read.
+:data:`testbed.study.frontier.sweep.SUCCESS_RATIO_TO_IDEAL`), fixed before the sweep was read.
 """
 
 from __future__ import annotations

@@ -1,12 +1,13 @@
 """The regime map: Table IV's degradation and robust-stability claims judged in each regime.
 
 Each claim is judged with the ledger's rules (:func:`~testbed.study.ledger.judge.judge`) on one
-regime's numbers: the degradations of a sweep over regimes (:func:`testbed.study.sweep.run_sweep`
-rows, obstacle-free twins) and the robust-stability mu peaks of the regime's stored designs
-(:func:`testbed.study.regimes.rs_peaks`). Only a regime's own designs count: a design run outside
-its regime (``foreign``) is left out, so a claim that needs it is "not comparable" there. Every
-entry names its regime. :func:`regime_map` returns the entries, :func:`render_regime_map` the
-Markdown map (per claim, per regime: holds / does not hold / not comparable).
+regime's numbers: the degradations of a sweep over regimes
+(:func:`testbed.study.regimes.sweep.run_sweep` rows, obstacle-free twins) and the robust-stability
+mu peaks of the regime's stored designs (:func:`testbed.study.regimes.regime_map.rs_peaks`). Only a
+regime's own designs count: a design run outside its regime (``foreign``) is left out, so a claim
+that needs it is "not comparable" there. Every entry names its regime. :func:`regime_map` returns
+the entries, :func:`render_regime_map` the Markdown map (per claim, per regime: holds / does not
+hold / not comparable).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ def regime_inputs(sweep: Mapping[str, Any], regime: str,
     Parameters
     ----------
     sweep : Mapping
-        A :func:`~testbed.study.sweep.run_sweep` result (its ``rows``).
+        A :func:`~testbed.study.regimes.sweep.run_sweep` result (its ``rows``).
     regime : str
         The regime (rows with ``point_regime == regime`` and ``foreign`` false count; a
         level's own family member counts as the family, :data:`FAMILY`).

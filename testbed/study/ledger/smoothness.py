@@ -1,6 +1,6 @@
 """Claims on command smoothness (Fig. 9), on noise-free runs over the obstacle window.
 
-Numbers come from ``r["smoothness"]["rows"]`` (:func:`testbed.study.smoothness.smoothness`):
+Numbers come from ``r["smoothness"]["rows"]`` (:func:`testbed.study.compare.smoothness.smoothness`):
 per controller, on the scenario's noise-free variant, TV(u) over the obstacle window and the
 largest command step there [rad/s], each safety-aware design at its matched knob value. A whole
 noisy run's TV(u) would measure sensor-noise amplification instead. Each line says which pair

@@ -1,8 +1,8 @@
 """The report of ``reproduce``: ``index.html`` and ``README.md`` from one plain-data context.
 
-:func:`write_report` turns a :class:`testbed.study.reproduction.Reproduction` into a *context*
-(tables as rows of strings, figure and video paths relative to the report, the scenario, the
-formulation, versions, machine, stage times), stores it as ``report.json`` together with
+:func:`write_report` turns a :class:`testbed.study.reproduce.reproduction.Reproduction` into a
+*context* (tables as rows of strings, figure and video paths relative to the report, the scenario,
+the formulation, versions, machine, stage times), stores it as ``report.json`` together with
 ``numbers.json`` (the deterministic numbers: no wall or CPU times) and renders both documents
 with :func:`render_report`. The renderer links a figure, video or file only if it exists under
 the report directory, so :func:`export_reference` can copy a report without its videos (and

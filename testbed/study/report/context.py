@@ -1,7 +1,7 @@
 """The report's plain-data context and deterministic numbers, and :func:`write_report`.
 
-:func:`build_context` turns a :class:`~testbed.study.reproduction.Reproduction` into what the
-renderer needs (tables as rows of strings, figure and video paths relative to the report, the
+:func:`build_context` turns a :class:`~testbed.study.reproduce.reproduction.Reproduction` into what
+the renderer needs (tables as rows of strings, figure and video paths relative to the report, the
 scenario, the formulation, versions, machine, stage times [s]); :func:`numbers` keeps only what
 the seeds decide (no wall or CPU times), for ``numbers.json``.
 """
@@ -24,7 +24,7 @@ from testbed.study.fmt import jsonable
 from testbed.study.report.layout import CONTEXT, FIGURE_TITLES, MANIFEST, NUMBERS, ROOT
 from testbed.study.report.render import render_report
 from testbed.study.report.tables import all_tables
-from testbed.study.reproduction import Reproduction
+from testbed.study.reproduce.reproduction import Reproduction
 
 
 def dependency_versions(pyproject: Path = ROOT / "pyproject.toml") -> dict[str, str]:

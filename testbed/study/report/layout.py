@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from testbed.study.reproduction import COMPARISON, FIGURES, FRONTIER, ROBUSTNESS
+from testbed.study.reproduce.reproduction import COMPARISON, FIGURES, FRONTIER, ROBUSTNESS
 
 #: The repository (``pyproject.toml``, ``docs/formulation.md``).
 ROOT = Path(__file__).resolve().parents[3]

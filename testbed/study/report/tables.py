@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from testbed.study.falsify_files import falsification_table
+from testbed.study.falsify.section import falsification_table
 from testbed.study.fmt import number as _f
 from testbed.study.fmt import robust_stability
 from testbed.study.paper import (
@@ -20,8 +20,8 @@ from testbed.study.paper import (
     PAPER_TABLE_V,
     VALUE_TOLERANCE,
 )
-from testbed.study.reproduce_stages import campaign_minima
-from testbed.study.reproduction import QUICK_DURATION_S, Reproduction
+from testbed.study.reproduce.reproduction import QUICK_DURATION_S, Reproduction
+from testbed.study.reproduce.stages import campaign_minima
 
 Table = dict[str, Any]
 
@@ -195,7 +195,8 @@ def _matched(rep: Reproduction) -> Table | None:
                   f"{_f(margin, 1e3)} mm and has RMSE "
                   f"{_f(ideal['rmse_m'] if ideal else None, 1e3)} mm. Success vs ideal: "
                   f"completed, min h >= 0, RMSE <= {data.get('success_ratio_to_ideal', 1.5):g} x "
-                  "the ideal's on the same seed. Knob grid: testbed.study.frontier.PAPER_GRIDS, "
+                  "the ideal's on the same seed. Knob grid: "
+                  "testbed.study.frontier.sweep.PAPER_GRIDS, "
                   "three values per design around its 1000-run result; a row at its grid's "
                   "lowest value may be safe with less margin on fewer seeds, so its RMSE and ratio "
                   "are upper bounds (docs/comparison.md holds the 1000-run table).")

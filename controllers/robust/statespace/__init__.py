@@ -1,0 +1,1 @@
+"""State-space hygiene: checks, balancing and reduction, frequency responses."""

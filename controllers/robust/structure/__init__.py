@@ -1,0 +1,1 @@
+"""The uncertainty's structure: blocks of Delta, LFTs of uncertain models, covers."""

@@ -1,0 +1,1 @@
+"""Safety mechanisms: CBF-QP filters, the high-order CBF, the reference governor, anti-windup."""

@@ -1,0 +1,54 @@
+"""``python -m testbed compare``: the Sec. V study, Tables II, IV, V and the claims ledger."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from testbed.cli.arguments import positive_int, resolve, scenario_options, seed_int
+from testbed.cli.regimes import force_option, gate
+
+
+def add_command(subparsers: Any) -> None:
+    """Add ``compare`` to an ``argparse`` subparsers object."""
+    cmp = subparsers.add_parser("compare",
+                                help="the Sec. V study: Tables II, IV, V and the claims ledger")
+    scenario_options(cmp)
+    cmp.add_argument("--controllers", default=None,
+                     help="comma-separated names (default: ctc,mpc,hinf,mu,mu_cbf,dsa_mu,"
+                     "dsa_mu_literal,dsa_mu_task,mu_cbf_aw,pd_repulsive)")
+    cmp.add_argument("--runs", type=positive_int, default=100,
+                     help="Monte Carlo runs (default 100)")
+    cmp.add_argument("--seed", type=seed_int, default=0,
+                     help="run and campaign seed (default 0)")
+    cmp.add_argument("--out", type=Path, default=Path("out/compare"), help="output directory")
+    cmp.add_argument("--workers", type=positive_int, default=None, help="process-pool size")
+    cmp.add_argument("--frontier", type=Path, default=None, metavar="DIR",
+                     help="a matched-safety sweep of the same scenario (DIR/frontier.json of "
+                     "`frontier`): the ledger then judges the claims at matched safety")
+    cmp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    force_option(cmp)
+
+
+def run_command(args: argparse.Namespace) -> int | None:
+    """Run ``compare``; None for any other command."""
+    if args.command != "compare":
+        return None
+    from testbed.study.compare.study import STUDY_CONTROLLERS, run_study
+    from testbed.study.frontier.store import read_frontier
+
+    scenario = resolve(args)
+    names = STUDY_CONTROLLERS if args.controllers is None else tuple(
+        n.strip() for n in args.controllers.split(",") if n.strip())
+    names = tuple(gate(scenario, names, args.force))
+    frontier = None if args.frontier is None else read_frontier(args.frontier, scenario)
+    result = run_study(scenario, names, args.out, runs=args.runs, seed=args.seed,
+                       workers=args.workers, progress=not args.no_progress, frontier=frontier)
+    verdicts = [e["verdict"] for e in result["ledger"]]
+    print(f"scenario {scenario.name}: {len(verdicts)} claims, "
+          + ", ".join(f"{v} {verdicts.count(v)}" for v in ("holds", "does not hold",
+                                                           "not comparable")))
+    print(f"written: {args.out / 'comparison.md'}, {args.out / 'comparison.json'} "
+          f"({result['wall_s']['total_s']:.0f} s)")
+    return 0

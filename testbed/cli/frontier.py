@@ -1,0 +1,78 @@
+"""``python -m testbed frontier``: the matched-safety sweep from the command line."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from testbed.cli.arguments import positive_int, scenario_options, seed_int
+from testbed.errors import TestbedError
+from testbed.scenarios import resolve_scenario
+from testbed.study import fmt
+from testbed.study.frontier.store import FRONTIER_MD, write_frontier
+from testbed.study.frontier.sweep import FRONTIER_CONTROLLERS, available, run_frontier
+
+
+def add_command(subparsers: Any) -> None:
+    """The ``frontier`` subcommand (scenario options as every scenario command has them)."""
+    fr = subparsers.add_parser(
+        "frontier", help="matched safety: sweep each safety knob on the same seeds; RMSE "
+        "against violation rate, beside the belief-aware ideal")
+    scenario_options(fr)
+    fr.add_argument("--controllers", default=None,
+                    help="comma-separated safety-aware names (default: every built one of "
+                    "dsa_mu, dsa_mu_task, mu_cbf, mu_cbf_aw, mpc, mpc_task, pd_repulsive, "
+                    "mu_proj)")
+    fr.add_argument("--runs", type=positive_int, default=100,
+                    help="seeds per knob value (default 100)")
+    fr.add_argument("--seed", type=seed_int, default=0, help="campaign seed (default 0)")
+    fr.add_argument("--grid", action="append", default=[], metavar="KNOB=M1,M2,...",
+                    help="knob values [m] per knob (h_act, d_m, m) or per controller, e.g. "
+                    "--grid d_m=0,0.01,0.02 --grid mpc=0.015,0.02")
+    fr.add_argument("--out", type=Path, default=Path("out/frontier"), help="output directory")
+    fr.add_argument("--workers", type=positive_int, default=None,
+                    help="worker processes of each point's campaign (default: every CPU); "
+                    "points are stored under OUT/points/ and a rerun resumes them")
+    fr.add_argument("--no-progress", action="store_true", help="no progress lines")
+
+
+def run_command(args: argparse.Namespace) -> int | None:
+    """Run ``frontier`` if that is the command; None otherwise."""
+    return _run(args) if args.command == "frontier" else None
+
+
+def _grids(items: Sequence[str], names: Sequence[str]) -> dict[str, tuple[float, ...]]:
+    out = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        try:
+            if not sep or key not in ("h_act", "d_m", "m", *names):
+                raise ValueError
+            out[key] = tuple(float(v) for v in values.split(","))
+        except ValueError:
+            raise TestbedError(f"--grid needs KEY=M1,M2,... with KEY a knob (h_act, d_m, m) or "
+                               f"one of the controllers ({', '.join(names)}) and values in "
+                               f"metres, got {item!r}") from None
+    return out
+
+
+def _run(args: argparse.Namespace) -> int:
+    scenario = resolve_scenario(args.scenario, args.scenario_file, args.set)
+    names = available(FRONTIER_CONTROLLERS) if args.controllers is None else [
+        n.strip() for n in args.controllers.split(",") if n.strip()]
+    grids = _grids(args.grid, names)
+
+    def progress(name: str, p: Any) -> None:
+        if not args.no_progress:
+            print(f"{name} at {p.margin_m * 1e3:.1f} mm: violations {p.violated + p.failed}/"
+                  f"{p.runs}, RMSE {fmt.number(p.rmse_m, 1e3, 4)} mm", flush=True)
+
+    frontier = run_frontier(scenario, names, args.runs, seed=args.seed, grids=grids,
+                            on_point=progress, out=args.out, workers=args.workers,
+                            progress=not args.no_progress)
+    write_frontier(frontier, args.out)
+    print((args.out / FRONTIER_MD).read_text())
+    print(f"written: {args.out}/frontier.json, frontier.md, frontier.png, frontier.svg")
+    return 0

@@ -1,0 +1,94 @@
+"""The falsifier's files: a search as plain data, written into its folder and read back.
+
+In the output folder: ``worst.toml`` (the worst case, a scenario ``run --scenario-file``
+replays exactly), ``falsify.json`` (everything, :func:`result_dict`), ``trace.csv`` (one row
+per simulation, :mod:`testbed.study.falsify.trace`), ``convergence.png``
+(:mod:`testbed.study.falsify.figure`) and ``falsify.md`` (:mod:`testbed.study.falsify.summary`).
+:func:`load_results` reads the stored searches back.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from testbed.study.falsify.figure import convergence_figure
+from testbed.study.falsify.search import OBJECTIVES, FalsifyResult
+from testbed.study.falsify.space import check_replayable, scenario_toml
+from testbed.study.falsify.summary import markdown
+from testbed.study.falsify.trace import running_worst, write_trace_csv
+
+WORST_TOML, FALSIFY_JSON, TRACE_CSV = "worst.toml", "falsify.json", "trace.csv"
+CONVERGENCE_PNG, FALSIFY_MD = "convergence.png", "falsify.md"
+
+
+def replay_command(result: FalsifyResult, out: Path) -> str:
+    """The command line that replays the worst case."""
+    seed = result.space.noise_seed
+    return (f"python -m testbed run --scenario-file {out / WORST_TOML} --controller "
+            f"{result.controller}" + (f" --seed {seed}" if seed else ""))
+
+
+def _difference(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else a - b
+
+
+def result_dict(result: FalsifyResult, out: Path) -> dict[str, Any]:
+    """Plain data of a search (JSON-ready; the objective in its metric's SI unit)."""
+    sign = OBJECTIVES[result.objective][1]
+    search = result.search
+    worst_search = running_worst([e.objective for e in search], sign)[-1]
+    mc = dict(result.monte_carlo)
+    if mc:
+        mc["running_worst"] = running_worst(mc["objectives"], sign)
+    return {
+        "controller": result.controller, "scenario": result.space.base.to_dict(),
+        "objective": result.objective, "metric": OBJECTIVES[result.objective][0],
+        "optimizer": result.optimizer, "seed": result.seed, "budget": result.budget,
+        "noise_seed": result.space.noise_seed, "noise": "held fixed (one realization seed)",
+        "belief_sigmas": result.space.belief_sigmas,
+        "disturbance_scale_range": list(result.space.disturbance_scale),
+        "phase_range_rad": result.space.phase_range_rad,
+        "dimensions": result.space.describe(),
+        "simulations": {"search": len(search), "extra": len(result.evaluations) - len(search),
+                        "replay": 1, "monte_carlo": mc.get("runs", 0)},
+        "worst": {"index": result.worst.index, "source": result.worst.source,
+                  "values": result.worst.values, "batched_objective": result.worst.objective,
+                  "objective": result.replay_objective, "failure": result.worst.failure,
+                  "batch_minus_replay": _difference(result.worst.objective,
+                                                    result.replay_objective),
+                  "metrics": result.replay_metrics},
+        "worst_of_search": worst_search,
+        "nominal_objective": next(e.objective for e in result.evaluations
+                                  if e.source == "nominal"),
+        "replay_command": replay_command(result, out),
+        "evaluations": [vars(e) for e in result.evaluations],
+        "monte_carlo": mc, "mu": result.mu, "wall_s": result.wall_s,
+    }
+
+
+def write_falsify(result: FalsifyResult, out: str | Path) -> dict[str, Any]:
+    """Write every file of a search into ``out``; returns the JSON data."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = result_dict(result, out)
+    text = scenario_toml(result.worst_scenario, [
+        f"Worst case of {result.controller} found by falsification ({result.optimizer}, seed "
+        f"{result.seed}, {len(result.search)} simulations): {data['metric']} = "
+        f"{result.replay_objective!r}", f"Replay: {data['replay_command']}"])
+    check_replayable(result.worst_scenario, text)
+    (out / WORST_TOML).write_text(text, encoding="utf-8")
+    (out / FALSIFY_JSON).write_text(json.dumps(data, indent=1) + "\n")
+    write_trace_csv(data, out / TRACE_CSV)
+    convergence_figure(data, out / CONVERGENCE_PNG)
+    (out / FALSIFY_MD).write_text(markdown(data))
+    return data
+
+
+def load_results(root: str | Path) -> list[dict[str, Any]]:
+    """Every ``falsify.json`` under ``root`` (``root/falsify.json`` or ``root/*/falsify.json``)."""
+    root = Path(root)
+    paths = [root / FALSIFY_JSON] if (root / FALSIFY_JSON).is_file() else sorted(
+        root.glob(f"*/{FALSIFY_JSON}"))
+    return [json.loads(p.read_text()) for p in paths]

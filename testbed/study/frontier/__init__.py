@@ -1,0 +1,1 @@
+"""Matched safety: every safety knob swept on the same seeds, beside the belief-aware ideal."""

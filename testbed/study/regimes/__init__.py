@@ -1,0 +1,1 @@
+"""Regimes: degradation per controller over regimes or a scenario axis, and the regime map."""

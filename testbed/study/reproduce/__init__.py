@@ -1,0 +1,1 @@
+"""The one-command reproduction: its options, its stages and the pipeline that runs them."""
