@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.base import Controller, ControllerContext, Observation
+from controllers.base import SAFETY_ACTIVE, Controller, ControllerContext, Observation
 from controllers.batched import BatchedCTC, BatchedPD, BatchPolicy
-from controllers.measurements import safety_signal
+from controllers.measurements import safety_signal, safety_signal_kind
 from testbed.arm.types import Array
 from testbed.errors import ControllerError
 
@@ -129,6 +129,7 @@ class StaticRepulsive(VelocityPD):
 
     name = "pd_repulsive"
     command_level = "velocity"
+    diagnostics = (SAFETY_ACTIVE,)
 
     def __init__(self, kp: float = DEFAULT_PD_GAIN, ratio: float = DEFAULT_REPULSIVE_RATIO,
                  activation_m: float = DEFAULT_REPULSIVE_ACTIVATION) -> None:
@@ -136,6 +137,16 @@ class StaticRepulsive(VelocityPD):
         self.ratio = _positive(ratio, "ratio")
         self.activation_m = _positive(activation_m, "activation_m")
         self._context: ControllerContext | None = None
+        self._active = False
+
+    @property
+    def safety_kind(self) -> str:  # type: ignore[override]
+        """What ``safety_active`` marks: the repulsive term on (h below ``activation_m``)."""
+        return safety_signal_kind(self.activation_m)
+
+    def diagnose(self, out: Array) -> None:
+        """``safety_active`` of the last step (out (1,)): the repulsive term was non-zero."""
+        out[0] = self._active
 
     def reset(self, context: ControllerContext) -> None:
         """Keep the believed barrier."""
@@ -147,5 +158,6 @@ class StaticRepulsive(VelocityPD):
             raise ControllerError("StaticRepulsive.step called before reset")
         bar = self._context.barrier
         s1, s2, s3, _ = safety_signal(obs.q, bar.centre, bar.ring_radius, self.activation_m)
+        self._active = bool(s1 or s2 or s3)
         gain = self.kp * self.ratio
         return obs.qdot_d + self.kp * (obs.q_d - obs.q) + gain * np.array((s1, s2, s3))

@@ -66,6 +66,17 @@ def test_a_knob_moves_the_logged_activation_of_a_safety_signal() -> None:
     assert 0 < run.log.safety_active.sum() < on(0.03).sum()
 
 
+def test_pd_repulsive_logs_where_its_repulsive_term_acts() -> None:
+    """``pd_repulsive@0.02``: active exactly where its signal at 2 cm is non-zero."""
+    run = simulate(SCENARIO, make_controller("pd_repulsive@0.02"), seed=1)
+    belief = tuple(float(v) for v in run.realization.obstacle_belief)
+    ring = run.scenario.obstacle.radius + run.scenario.obstacle.safety_distance
+    on = [any(s != 0.0 for s in safety_signal(q, belief, ring, 0.02)[:3])
+          for q in run.log.q_measured]
+    np.testing.assert_array_equal(run.log.safety_active, on)
+    assert run.log.safety_active.any() and run.log.safety_kind == "safety signal on (h < 20 mm)"
+
+
 def test_a_torque_level_design_reports_its_safety_signal() -> None:
     """``paper_torque/dsa_mu`` runs through the inverse dynamics, which passes it on."""
     controller = make_controller("paper_torque/dsa_mu")

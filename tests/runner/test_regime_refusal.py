@@ -86,8 +86,8 @@ def test_bare_names_resolve_to_the_regime_s_own_design_where_stored() -> None:
     assert in_regime("mu", paper) == "mu"
     assert in_regime("pd", SCENARIOS.get("paper_soft")) == "pd"
     assert in_regime("x/mu.npz", SCENARIOS.get("paper_soft")) == "x/mu.npz"
-    if (SYNTHESIZED_DIR / "paper_soft" / "mu.npz").is_file():
-        assert in_regime("mu", SCENARIOS.get("paper_soft_free")) == "paper_soft/mu"
-        assert design_regime(make_controller("paper_soft/mu")) == "paper_soft"
+    assert (SYNTHESIZED_DIR / "paper_soft" / "mu.npz").is_file(), "shipped paper_soft/mu missing"
+    assert in_regime("mu", SCENARIOS.get("paper_soft_free")) == "paper_soft/mu"
+    assert design_regime(make_controller("paper_soft/mu")) == "paper_soft"
     with pytest.raises(ControllerError, match="unknown controller"):
         make_controller("no_such_regime/mu")

@@ -126,9 +126,8 @@ def test_quick_report_renders_in_chromium(tmp_path: Path) -> None:
     _check_images_draw(report, tmp_path, [src for tag, src in dom.media if tag == "img"])
 
 
-@pytest.mark.skipif(not (REFERENCE / "index.html").is_file(),
-                    reason="docs/reference-report/ has not been generated")
 def test_reference_report_renders_in_chromium(tmp_path: Path) -> None:
+    assert (REFERENCE / "index.html").is_file(), "the shipped docs/reference-report/ is missing"
     dom = _check_report(REFERENCE, tmp_path)
     assert not [m for m in dom.media if m[0] == "video"]
     _check_images_draw(REFERENCE, tmp_path, [src for tag, src in dom.media if tag == "img"])

@@ -39,7 +39,7 @@ def plot_mu_bounds(robustness: Mapping[str, Any], path: str | Path, *,
                    dpi: int = DPI) -> FigureFiles:
     """Fig. 8: mu upper (solid) and lower (dashed) bounds against frequency, per design.
 
-    ``robustness``: the dict of :func:`testbed.design.analysis.analyze` (``omega`` and
+    ``robustness``: the dict of :func:`testbed.design.analysis.robustness` (``omega`` and
     ``designs``), or {name: :func:`~testbed.design.analysis.design_robustness` row}.
     ``data[design]``: ``omega_rad_s``, ``mu_upper``, ``mu_lower``, ``mu_upper_peak``.
     """
