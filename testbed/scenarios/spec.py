@@ -103,7 +103,7 @@ class Scenario:
         plant_ss, obstacle_ss, noise_ss = np.random.SeedSequence(int(seed)).spawn(3)
         mass, inertia = self.uncertainty.realize(np.random.default_rng(plant_ss))
         true_centre = np.array(self.obstacle_centre)
-        error = np.random.default_rng(obstacle_ss).normal(0.0, 1.0, size=2)
+        error = _standard_belief_draw(obstacle_ss)
         belief = true_centre + self.obstacle.belief_error_std_m * error
         belief = belief + np.array(self.obstacle.belief_offset_m)
         return Realization(
@@ -115,6 +115,16 @@ class Scenario:
             noise_rng=np.random.default_rng(noise_ss),
         )
 
+    @staticmethod
+    def belief_draw(seed: int) -> Array:
+        """The standard normal draw z (2,) of seed ``seed``'s belief error.
+
+        :meth:`realize` puts the believed centre at true + ``belief_error_std_m`` z +
+        ``belief_offset_m``; the rare-event estimator (:mod:`testbed.study.frontier.rare`)
+        reweights runs by z.
+        """
+        return _standard_belief_draw(np.random.SeedSequence(int(seed)).spawn(3)[1])
+
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form (JSON-ready)."""
         return dataclasses.asdict(self)
@@ -123,6 +133,11 @@ class Scenario:
     def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
         """Build a scenario from plain data, rejecting unknown or malformed fields."""
         return _build(cls, data, "scenario")
+
+
+def _standard_belief_draw(stream: np.random.SeedSequence) -> Array:
+    """The standard normal draw z ~ N(0, I_2) from a realization's obstacle stream."""
+    return np.random.default_rng(stream).normal(0.0, 1.0, size=2)
 
 
 _NESTED: dict[str, type] = {

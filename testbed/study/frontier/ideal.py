@@ -7,11 +7,14 @@ margin m this gives the RMSE over the run, the RMSE over the obstacle window
 (:func:`testbed.runner.metrics.obstacle_window`), min h_true and whether it is violated; over
 the seeds, the violation rate, the 0.1 % quantile of min h_true, and the smallest margin of a
 grid with no violation. Pure numpy, in closed form (:func:`ideal_tracker`): 1000 seeds x
-7001 steps x 61 margins take about 0.7 s on two cores, realizations included.
+7001 steps x 61 margins take about 0.7 s on two cores, realizations included. The violation
+probability itself, over the belief error's distribution rather than a seed set, is a
+quadrature (:func:`ideal_probability`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -215,3 +218,54 @@ def ideal_study(scenario: Scenario, seeds: Sequence[int],
                       margins_m=np.asarray(margins_m, dtype=float), rmse_m=res["rmse_m"],
                       window_rmse_m=res["window_rmse_m"], min_h_m=res["min_h_m"],
                       violated=res["min_h_m"] < 0)
+
+
+def ideal_probability(scenario: Scenario, margins_m: Sequence[float], *, directions: int = 360,
+                      radii: int = 161, reach: float = 8.0, chunk: int = 4000) -> Array:
+    """P(violation) of the belief-aware ideal at each margin, by quadrature over the belief draw.
+
+    The ideal's min h is a function of the standard draw y alone (no dynamics, no noise).
+    In polar form y = r (cos theta, sin theta), P = (1 / 2 pi) int dtheta
+    int r exp(-r^2 / 2) 1[min h(r, theta) < 0] dr: each ray's violated intervals, their ends
+    interpolated linearly between the ``radii`` grid points on [0, ``reach``], integrate to
+    exp(-a^2 / 2) - exp(-b^2 / 2); the rays are averaged (trapezoid rule on a periodic
+    integrand). Beyond ``reach`` (8 sigma: a tail of 1e-14) a violated ray counts in full.
+
+    Returns
+    -------
+    array (M,)
+        The probability per margin.
+
+    """
+    sigma = scenario.obstacle.belief_error_std_m
+    if sigma <= 0:
+        raise ScenarioError(f"scenario {scenario.name!r} has no obstacle belief error")
+    theta = np.linspace(0.0, 2 * np.pi, directions, endpoint=False)
+    r = np.linspace(0.0, reach, radii)
+    unit = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    y = (unit[:, None, :] * r[None, :, None]).reshape(-1, 2)
+    true = np.asarray(scenario.obstacle_centre, dtype=float)
+    believed = true + np.asarray(scenario.obstacle.belief_offset_m) + sigma * y
+    traj = sample_trajectory(scenario.path, DT_S, scenario.duration_s)
+    ring = scenario.obstacle.radius + scenario.obstacle.safety_distance
+    h = np.concatenate([
+        ideal_tracker(traj.p, traj.t, believed[i:i + chunk],
+                      np.broadcast_to(true, (len(believed[i:i + chunk]), 2)), ring,
+                      margins_m)["min_h_m"]
+        for i in range(0, len(believed), chunk)]).reshape(directions, radii, -1)
+    return np.array([_ray_mass(r, h[:, :, j]).mean() for j in range(h.shape[2])])
+
+
+def _ray_mass(r: Array, h: Array) -> Array:
+    """Per ray (rows of ``h``, min h on the grid ``r``): the Rayleigh mass where h < 0."""
+    mass = np.zeros(len(h))
+    for i, row in enumerate(h):
+        bad = row < 0
+        if not bad.any():
+            continue
+        edges = np.flatnonzero(np.diff(bad.astype(int)))
+        cuts = [r[k] + (r[k + 1] - r[k]) * row[k] / (row[k] - row[k + 1]) for k in edges]
+        points = ([0.0] if bad[0] else []) + cuts + ([math.inf] if bad[-1] else [])
+        for a, b in zip(points[::2], points[1::2], strict=True):
+            mass[i] += math.exp(-0.5 * a * a) - (0.0 if b == math.inf else math.exp(-0.5 * b * b))
+    return mass
