@@ -36,6 +36,7 @@ def run_command(args: argparse.Namespace) -> int | None:
     if args.command != "compare":
         return None
     from testbed.study.compare.study import STUDY_CONTROLLERS, run_study
+    from testbed.study.fmt import VERDICTS
     from testbed.study.frontier.store import read_frontier
 
     scenario = resolve(args)
@@ -47,8 +48,7 @@ def run_command(args: argparse.Namespace) -> int | None:
                        workers=args.workers, progress=not args.no_progress, frontier=frontier)
     verdicts = [e["verdict"] for e in result["ledger"]]
     print(f"scenario {scenario.name}: {len(verdicts)} claims, "
-          + ", ".join(f"{v} {verdicts.count(v)}" for v in ("holds", "does not hold",
-                                                           "not comparable")))
+          + ", ".join(f"{v} {verdicts.count(v)}" for v in VERDICTS))
     print(f"written: {args.out / 'comparison.md'}, {args.out / 'comparison.json'} "
           f"({result['wall_s']['total_s']:.0f} s)")
     return 0

@@ -12,8 +12,10 @@ from typing import Any
 
 from testbed.study.paper import VALUE_TOLERANCE
 
-#: Verdicts of the claims ledger.
-HOLDS, DOES_NOT_HOLD, NOT_COMPARABLE = "holds", "does not hold", "not comparable"
+#: Verdicts of the claims ledger. A tie: an ordering claim the intervals cannot decide.
+HOLDS, DOES_NOT_HOLD, NOT_COMPARABLE, TIE = "holds", "does not hold", "not comparable", "tie"
+#: Every verdict, in the order the summaries count them.
+VERDICTS: tuple[str, ...] = (HOLDS, DOES_NOT_HOLD, TIE, NOT_COMPARABLE)
 #: What a missing value is written as.
 MISSING = "-"
 
@@ -87,6 +89,15 @@ def pct(v: float | None) -> str:
 def holds(condition: bool) -> str:
     """The verdict of an ordering or bound claim: ``"holds"`` or ``"does not hold"``."""
     return HOLDS if condition else DOES_NOT_HOLD
+
+
+def at_least_holds(ours: float, paper: float, tolerance: float = VALUE_TOLERANCE) -> str:
+    """The verdict of an "at least" claim (a reduction by X %): beating it holds.
+
+    ``"holds"`` when ``ours >= (1 - tolerance) paper``: within the value tolerance below the
+    paper's number, or anywhere above it.
+    """
+    return holds(ours >= (1.0 - tolerance) * paper)
 
 
 def value_holds(ours: float, paper: float, tolerance: float = VALUE_TOLERANCE) -> str:

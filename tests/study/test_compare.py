@@ -26,7 +26,7 @@ from testbed.study.compare.study import (
 )
 from testbed.study.ledger import build_ledger
 
-VERDICTS = {"holds", "does not hold", "not comparable"}
+VERDICTS = {"holds", "does not hold", "not comparable", "tie"}
 
 
 def test_uncertainty_free_variant_changes_only_the_plant() -> None:

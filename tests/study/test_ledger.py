@@ -21,7 +21,7 @@ from testbed.study import fmt
 from testbed.study.compare.mc_stats import mc_stats
 from testbed.study.ledger import build_ledger, render_markdown
 
-H, NO, NC = fmt.HOLDS, fmt.DOES_NOT_HOLD, fmt.NOT_COMPARABLE
+H, NO, NC, TIE = fmt.HOLDS, fmt.DOES_NOT_HOLD, fmt.NOT_COMPARABLE, fmt.TIE
 CONTROLLERS = ["ctc", "mpc", "hinf", "mu", "mu_cbf", "dsa_mu", "dsa_mu_literal"]
 SINGLE_KEYS = ("rmse_m", "max_error_m", "settling_time_s", "min_h_m", "tv_u", "du_max",
                "degradation_pct")
@@ -130,6 +130,12 @@ BASE: dict[str, Any] = {
 }
 
 
+def _rmse_runs(rmse: float, spread: float = 0.002) -> list[float]:
+    """200 per-seed RMSEs [m] with mean ``rmse``: the same seed-to-seed shape for every design."""
+    shape = np.sin(np.arange(200) * 1.7)
+    return list(rmse + spread * (shape - shape.mean()))
+
+
 def _matched_row(name: str, knob: str, margin: float | None, rmse: float | None,
                  min_h: tuple[float, ...] = (0.004, 0.002), success: float = 0.9
                  ) -> dict[str, Any]:
@@ -141,7 +147,8 @@ def _matched_row(name: str, knob: str, margin: float | None, rmse: float | None,
                 "ratio_to_ideal": None, "success_rate_vs_ideal": None}
     point = {"margin_m": margin, "runs": 200, "failed": 0, "violated": 0, "rmse_m": rmse,
              "window_rmse_m": None, "max_error_m": None, "min_h_q001_m": min(min_h),
-             "tv_u_window": None, "min_h_runs": list(min_h), "rmse_runs": [], "violation_rate": 0.0}
+             "tv_u_window": None, "min_h_runs": list(min_h), "rmse_runs": _rmse_runs(rmse),
+             "violation_rate": 0.0}
     return {"controller": name, "knob": knob, "point": point, "ideal": ideal,
             "ratio_to_ideal": rmse / 0.01291, "success_rate_vs_ideal": success}
 
@@ -216,7 +223,7 @@ def rob(name: str, key: str, value: Any) -> tuple[tuple[str, ...], Any]:
 
 def test_the_real_comparison_gives_every_claim_a_verdict_and_no_fixed_sentence() -> None:
     ledger = build_ledger(BASE)
-    assert len(ledger) == 44 and {e["verdict"] for e in ledger} <= {H, NO, NC}
+    assert len(ledger) == 44 and {e["verdict"] for e in ledger} <= {H, NO, NC, TIE}
     text = " ".join(e["reason"] for e in ledger)
     for fixed in ("dominated by the safety detour", "3 cm inside", "3 mm band",
                   "stiff velocity servo", "bound holds", "linear part only", "READING",
@@ -633,15 +640,16 @@ RED = "DSA-mu reduces RMSE vs cascaded mu-CBF by 35.5 % ["
 
 
 @pytest.mark.parametrize(("changes", "claim", "verdict", "reason", "ours"), [
-    pytest.param([], RED + "dsa_mu_task", H, "a reduction of at least 35.5 %: yes; " + IDEAL,
+    pytest.param([], RED + "dsa_mu_task", H,
+                 "a reduction of at least 35.5 % (within the value tolerance): yes; " + IDEAL,
                  "42.5 % (dsa_mu_task 14.11 mm at h_act = 20.00 mm vs mu_cbf 24.55 mm at d_m = "
                  "15.00 mm; zero violations in 200 runs each)", id="strongest vs paper cascade"),
     pytest.param([], RED + "dsa_mu_task, the strongest DSA-mu, vs mu_cbf_aw", NO,
-                 "a reduction of at least 35.5 %: no; " + IDEAL,
+                 "a reduction of at least 35.5 % (within the value tolerance): no; " + IDEAL,
                  "22.9 % (dsa_mu_task 14.11 mm at h_act = 20.00 mm vs mu_cbf_aw 18.31 mm at d_m = "
                  "15.00 mm; zero violations in 200 runs each)", id="strongest vs strongest"),
     pytest.param([], RED + "dsa_mu, the paper's DSA-mu (our reading), vs mu_cbf_aw", NO,
-                 "a reduction of at least 35.5 %: no; " + IDEAL,
+                 "a reduction of at least 35.5 % (within the value tolerance): no; " + IDEAL,
                  "-17.9 % (dsa_mu 21.59 mm at h_act = 30.00 mm vs mu_cbf_aw 18.31 mm at d_m = "
                  "15.00 mm; zero violations in 200 runs each)", id="paper reading loses"),
     pytest.param([_mz("mu_cbf_aw", _matched_row("mu_cbf_aw", "d_m", None, None))],
@@ -657,13 +665,13 @@ def test_rmse_reduction_at_matched_safety(changes, claim, verdict, reason, ours)
 
 @pytest.mark.parametrize(("changes", "claim", "verdict", "reason", "ours"), [
     pytest.param([], "DSA-mu has the lowest RMSE of all controllers [dsa_mu_task", NO,
-                 "zero violations in 200 runs each; " + IDEAL,
+                 "zero violations in 200 runs each; paired by seed at 95%; " + IDEAL,
                  "dsa_mu_task 14.11 mm, rank 3 of 7; lowest: pd_repulsive 12.73 mm, mu_proj "
                  "13.11 mm, dsa_mu_task 14.11 mm", id="third"),
     pytest.param([_mz("pd_repulsive", _matched_row("pd_repulsive", "h_act", 0.03, 0.016)),
                   _mz("mu_proj", _matched_row("mu_proj", "m", 0.015, 0.015))],
                  "DSA-mu has the lowest RMSE of all controllers [dsa_mu_task", H,
-                 "zero violations in 200 runs each; " + IDEAL,
+                 "zero violations in 200 runs each; paired by seed at 95%; " + IDEAL,
                  "dsa_mu_task 14.11 mm, rank 1 of 7; lowest: dsa_mu_task 14.11 mm, mu_proj "
                  "15.00 mm, pd_repulsive 16.00 mm", id="first"),
     pytest.param([], "Table V: DSA-mu RMSE 0.0080 m [dsa_mu_task", NO, IDEAL,
@@ -676,16 +684,57 @@ def test_rmse_reduction_at_matched_safety(changes, claim, verdict, reason, ours)
     pytest.param([], "min clearance 8.0 cm [dsa_mu_task", NO,
                  "clearance = h + d_s, d_s = 5.0 cm here",
                  "min +5.20 cm over 2 runs at h_act = 20.00 mm", id="clearance"),
-    pytest.param([], "success rate 98.9 %, the highest [dsa_mu_task", NO,
-                 "value 97.0 % vs 98.9 %: holds; highest (mu_proj): does not hold; success: "
+    pytest.param([], "success rate 98.9 %, the highest [dsa_mu_task", TIE,
+                 "value 97.0 % vs 98.9 %: holds; highest (mu_proj; exact intervals at 95%): "
+                 "tie; success: "
                  "completed, min h >= 0, RMSE <= 1.5 x the ideal's on the same seed",
                  "97.0 % of 200 runs; highest: mu_proj 99.0 %", id="success"),
-    pytest.param([], "a static repulsive law (pd_repulsive) tracks better", H, IDEAL,
+    pytest.param([], "a static repulsive law (pd_repulsive) tracks better", H,
+                 "paired by seed at 95%: lower; " + IDEAL,
                  "pd_repulsive 12.73 mm at h_act = 30.00 mm vs dsa_mu 21.59 mm at h_act = 30.00 mm "
                  "(zero violations in 200 runs each)", id="static law"),
 ])
 def test_claims_at_matched_safety(changes, claim, verdict, reason, ours) -> None:
     assert check(changes, claim, verdict, reason)["ours"] == ours
+
+
+def _with_success(rates: dict[str, float]) -> list:
+    return [(("matched", "matched_zero", i, "success_rate_vs_ideal"), rates.get(row[0], row[4]))
+            for i, row in enumerate(MATCHED_ROWS)]
+
+
+def test_a_five_way_tie_at_the_top_is_a_tie_not_a_win() -> None:
+    """Five designs at 100 % of 200 runs: "the highest" is undecided (it held with >=)."""
+    top = {n: 1.0 for n in ("dsa_mu_task", "mu_cbf_aw", "mpc", "mu_proj", "pd_repulsive")}
+    e = entry(_with_success(top), "success rate 98.9 %, the highest [dsa_mu_task")
+    assert e["verdict"] == TIE and "highest (dsa_mu_task; exact intervals at 95%): tie" in (
+        e["reason"])
+
+
+def test_the_highest_success_rate_holds_only_outside_the_others_intervals() -> None:
+    clear = entry(_with_success({"dsa_mu_task": 0.99, "mu_proj": 0.80, "pd_repulsive": 0.80}),
+                  "success rate 98.9 %, the highest [dsa_mu_task")
+    assert clear["verdict"] == H
+    beaten = entry(_with_success({"dsa_mu_task": 0.80, "mu_proj": 0.99}),
+                   "success rate 98.9 %, the highest [dsa_mu_task")
+    assert beaten["verdict"] == NO
+
+
+def test_an_rmse_inside_the_paired_noise_is_a_tie() -> None:
+    """pd_repulsive 0.05 mm above dsa_mu_task, per-seed spread 2 mm: a tie, not a loss."""
+    near = [_mz("pd_repulsive", _matched_row("pd_repulsive", "h_act", 0.03, 0.01416)),
+            _mz("mu_proj", _matched_row("mu_proj", "m", 0.015, 0.016))]
+    e = entry([*near, (("matched", "matched_zero", 7, "point", "rmse_runs"),
+                       list(np.array(_rmse_runs(0.01416)) + 0.002 * np.cos(np.arange(200))))],
+              "DSA-mu has the lowest RMSE of all controllers [dsa_mu_task")
+    assert e["verdict"] == TIE and "tied with pd_repulsive" in e["reason"]
+
+
+def test_a_reduction_beyond_the_claim_holds() -> None:
+    """46.2 % against the claimed 35.5 %: a result that beats an "at least" claim holds."""
+    faster = _mz("mu_cbf", _matched_row("mu_cbf", "d_m", 0.015, 0.01411 / (1 - 0.462)))
+    e = entry([faster], RED + "dsa_mu_task, the strongest DSA-mu, vs mu_cbf,")
+    assert e["verdict"] == H and e["ours"].startswith("46.2 %")
 
 
 def test_failed_runs_stay_in_the_rate_denominators() -> None:

@@ -18,7 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from testbed.errors import TestbedError
-from testbed.study.fmt import DOES_NOT_HOLD, HOLDS, MISSING, NOT_COMPARABLE
+from testbed.study.fmt import DOES_NOT_HOLD, HOLDS, MISSING, NOT_COMPARABLE, TIE
 
 #: One row of the ledger: claim, source, paper, ours, verdict, reason (all text).
 Entry = dict[str, str]
@@ -89,12 +89,14 @@ def all_of(parts: Sequence[Part]) -> tuple[str, str]:
     -------
     (str, str)
         "does not hold" when a part does not hold, else "not comparable" when a part is not
-        comparable, else "holds"; and ``"label: verdict; ..."``.
+        comparable, else "tie" when a part is a tie, else "holds"; and
+        ``"label: verdict; ..."``.
 
     """
     verdicts = {v for _, v in parts}
     verdict = (DOES_NOT_HOLD if DOES_NOT_HOLD in verdicts else
-               NOT_COMPARABLE if NOT_COMPARABLE in verdicts else HOLDS)
+               NOT_COMPARABLE if NOT_COMPARABLE in verdicts else
+               TIE if TIE in verdicts else HOLDS)
     return verdict, "; ".join(f"{label}: {v}" for label, v in parts)
 
 

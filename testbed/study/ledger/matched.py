@@ -23,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+import testbed.study.ledger.ordering as ordering
 from testbed.study import fmt
 from testbed.study.ledger.judge import Comparison, Entry, Measured, MissingInput, all_of, judge
 
@@ -106,6 +107,11 @@ def _safe_rmses(r: Comparison, names: Iterable[str]) -> dict[str, float]:
     return out
 
 
+def _paired(r: Comparison, a: str, b: str) -> str:
+    """``a``'s RMSE against ``b``'s at their matched points, run by run (same seeds)."""
+    return ordering.rmse_order(_point(r, a)["rmse_runs"], _point(r, b)["rmse_runs"])[0]
+
+
 def _reduction(a: float, b: float) -> float:
     return 100.0 * (b - a) / b
 
@@ -118,9 +124,9 @@ def rmse_reduction(r: Comparison) -> list[Entry]:
             def measure(dsa: str = dsa, cascade: str = cascade) -> Measured:
                 red = _reduction(_rmse(r, dsa), _rmse(r, cascade))
                 return (f"{red:.1f} % ({_at(r, dsa)} vs {_at(r, cascade)}; {_over(r)})",
-                        fmt.value_holds(red, 35.5),
-                        f"a reduction of at least 35.5 %: {'yes' if red >= 35.5 else 'no'}; "
-                        + _ideal(r))
+                        fmt.at_least_holds(red, 35.5),
+                        f"a reduction of at least 35.5 % (within the value tolerance): "
+                        f"{'yes' if red >= 35.5 else 'no'}; " + _ideal(r))
             out.append(_judge(r, (dsa, cascade), f"DSA-mu reduces RMSE vs cascaded mu-CBF by "
                               f"35.5 % [{dsa}, {what}, vs {cascade}, {which}]", "35.5 %",
                               measure))
@@ -128,15 +134,24 @@ def rmse_reduction(r: Comparison) -> list[Entry]:
 
 
 def lowest_rmse(r: Comparison) -> list[Entry]:
-    """Ordering: each DSA-mu has the lowest RMSE of every design at zero violations."""
+    """Ordering: each DSA-mu has the lowest RMSE of every design at zero violations.
+
+    Decided run by run (:func:`testbed.study.ledger.ordering.rmse_order`): it holds when
+    DSA-mu is lower than every other design by the paired interval, and a design within the
+    interval makes it a tie.
+    """
     def measure(dsa: str) -> Measured:
         ours = _rmse(r, dsa)  # a DSA-mu never safe on its grid: the named MissingInput
         vals = _safe_rmses(r, _rows(r))
         ranked = sorted(vals, key=vals.__getitem__)
         rank = ranked.index(dsa) + 1
         top = ", ".join(f"{n} {fmt.mm(vals[n])}" for n in ranked[:3])
+        outcomes = {n: _paired(r, dsa, n) for n in vals if n != dsa}
+        tied = sorted(n for n, o in outcomes.items() if o == ordering.TIED)
         return (f"{dsa} {fmt.mm(ours)}, rank {rank} of {len(ranked)}; lowest: {top}",
-                fmt.holds(rank == 1), f"{_over(r)}; " + _ideal(r))
+                ordering.best_of(outcomes, ordering.LOWER),
+                f"{_over(r)}; paired by seed at {ordering.LEVEL:.0%}"
+                + (f", tied with {', '.join(tied)}" if tied else "") + "; " + _ideal(r))
     return _each_dsa(r, "DSA-mu has the lowest RMSE of all controllers", "lowest", measure)
 
 
@@ -157,7 +172,7 @@ def rmse_vs_best_baseline(r: Comparison) -> list[Entry]:
                                + ") with zero violations in the sweep")
         best = min(base, key=base.__getitem__)
         red = _reduction(_rmse(r, dsa), base[best])
-        return (f"{red:.1f} % vs {_at(r, best)} ({_over(r)})", fmt.value_holds(red, 35.2),
+        return (f"{red:.1f} % vs {_at(r, best)} ({_over(r)})", fmt.at_least_holds(red, 35.2),
                 "baselines at zero violations: " + ", ".join(sorted(base)))
     return _each_dsa(r, "35.2 % lower RMSE than the best baseline", "35.2 %", measure)
 
@@ -187,9 +202,13 @@ def success_rate(r: Comparison) -> list[Entry]:
             raise MissingInput(f"no per-run RMSE for {dsa} in the sweep")
         best = max(rates, key=rates.__getitem__)
         d = rates[dsa]
+        count = {n: (round(v * _point(r, n)["runs"]), int(_point(r, n)["runs"]))
+                 for n, v in rates.items()}
+        outcomes = {n: ordering.rate_order(count[dsa], count[n]) for n in rates if n != dsa}
         verdict, reason = all_of([
             (f"value {100 * d:.1f} % vs 98.9 %", fmt.value_holds(100 * d, 98.9)),
-            (f"highest ({best})", fmt.holds(d >= rates[best]))])
+            (f"highest ({best}; exact intervals at {ordering.LEVEL:.0%})",
+             ordering.best_of(outcomes, ordering.HIGHER))])
         return (f"{100 * d:.1f} % of {_point(r, dsa)['runs']} runs; highest: {best} "
                 f"{100 * rates[best]:.1f} %", verdict,
                 f"{reason}; success: completed, min h >= 0, RMSE <= "
@@ -201,9 +220,10 @@ def success_rate(r: Comparison) -> list[Entry]:
 def static_law_matches(r: Comparison) -> list[Entry]:
     """Ordering (this testbed's own claim): ``pd_repulsive`` below ``dsa_mu`` at equal safety."""
     def measure() -> Measured:
-        a, b = _rmse(r, "pd_repulsive"), _rmse(r, "dsa_mu")
+        outcome = _paired(r, "pd_repulsive", "dsa_mu")
         return (f"{_at(r, 'pd_repulsive')} vs {_at(r, 'dsa_mu')} ({_over(r)})",
-                fmt.holds(a < b), _ideal(r))
+                ordering.best_of({"dsa_mu": outcome}, ordering.LOWER),
+                f"paired by seed at {ordering.LEVEL:.0%}: {outcome}; " + _ideal(r))
     return [_judge(r, ("pd_repulsive", "dsa_mu"), "a static repulsive law (pd_repulsive) "
                    "tracks better than the paper's DSA-mu at equal safety", "-", measure,
                    source="this testbed (README)")]
