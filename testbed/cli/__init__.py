@@ -25,11 +25,13 @@ from testbed.cli import (
     run,
     sweep,
     synthesize,
+    violation,
 )
 from testbed.errors import TestbedError
 
 #: The subcommand modules, in the order ``--help`` lists them.
-COMMANDS = (run, synthesize, compare, campaign, frontier, sweep, falsify, reproduce)
+COMMANDS = (run, synthesize, compare, campaign, frontier, violation, sweep, falsify,
+            reproduce)
 
 
 def parser() -> argparse.ArgumentParser:

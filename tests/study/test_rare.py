@@ -8,11 +8,14 @@ E_q[w] = 1, and the belief-aware ideal, whose violation probability has a quadra
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import stats
 
+from testbed.cli import main
 from testbed.errors import TestbedError
 from testbed.scenarios import SCENARIOS
 from testbed.study.frontier import rare
@@ -113,3 +116,37 @@ def test_bad_requests_are_refused() -> None:
     with pytest.raises(TestbedError, match="cross-entropy"):  # a region the ideal never enters
         rare.cross_entropy_shift(PAPER, lambda s, seeds: np.ones(len(seeds)), SEARCH_SEEDS[:50],
                                  max_iter=2)
+
+
+def test_the_violation_command_writes_a_record_that_names_what_it_rests_on(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["violation", "--scenario", "paper", "--set", "duration=2.5", "--controller",
+            "pd_repulsive@0.01", "--runs", "40", "--search-runs", "40", "--out", str(tmp_path)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "pd_repulsive@0.01 on paper+custom: P(min h < 0) = " in out and "importance" in out
+    record = json.loads((tmp_path / "violation.json").read_text())
+    est = record["estimate"]
+    assert est["method"] == "importance" and est["runs"] == 40 and est["level"] == 0.95
+    assert 0 < est["lower"] <= est["probability"] <= est["upper"] <= 1
+    assert record["seeds"] == {"campaign_seed": 0, "runs": 40, "search_campaign_seed": 1,
+                               "search_runs": 40}
+    assert record["code"]["source_sha256"] and record["search"][-1]["level_m"] == 0.0
+    with pytest.raises(SystemExit):
+        main([*args[:-2], "--level", "1.5"])
+    assert main(["violation", "--controller", "nope"]) == 2
+
+
+@pytest.mark.slow
+def test_importance_sampling_of_a_design_agrees_with_plain_monte_carlo() -> None:
+    """``mu_cbf_aw@0.01`` on `paper` cut to 3 s: about 3.5 %, where 3000 plain runs resolve it.
+
+    Measured: plain 3.53 % [2.90, 4.26] (3000 runs, 107 s), importance 3.78 % [3.04, 4.53]
+    (600 runs + 600 for the search, 53 s).
+    """
+    scenario = dataclasses.replace(PAPER, duration_s=3.0, settle_window_s=(0.0, 3.0))
+    evaluate = rare.controller_evaluator("mu_cbf_aw@0.01", nthread=2)
+    plain = rare.plain_estimate(rare.as_min_h(evaluate(scenario, range(3000))) < 0)
+    est = rare.estimate(scenario, evaluate, RUN_SEEDS[:600], SEARCH_SEEDS[:300])
+    assert 0.01 < plain.probability < 0.06 and est.effective_runs > 20
+    assert est.lower <= plain.upper and plain.lower <= est.upper  # the intervals overlap

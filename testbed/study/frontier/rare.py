@@ -209,7 +209,7 @@ def cross_entropy_shift(scenario: Scenario, evaluate: Evaluate, seeds: Sequence[
     trace: list[dict[str, float]] = []
     z = _draws(seeds)
     for _ in range(max_iter):
-        min_h = _as_min_h(evaluate(proposal(scenario, mu, c), seeds))
+        min_h = as_min_h(evaluate(proposal(scenario, mu, c), seeds))
         level = max(float(np.quantile(min_h, elite)), 0.0)
         trace.append({"shift_x": float(mu[0]), "shift_y": float(mu[1]), "scale": c,
                       "level_m": level})
@@ -229,7 +229,7 @@ def estimate(scenario: Scenario, evaluate: Evaluate, seeds: Sequence[int],
              search_seeds: Sequence[int], level: float = DEFAULT_LEVEL) -> ViolationEstimate:
     """The rare-event estimate: a cross-entropy proposal on ``search_seeds``, then ``seeds``."""
     shift, scale, _ = cross_entropy_shift(scenario, evaluate, search_seeds)
-    min_h = _as_min_h(evaluate(proposal(scenario, shift, scale), seeds))
+    min_h = as_min_h(evaluate(proposal(scenario, shift, scale), seeds))
     return importance_estimate(min_h < 0, seeds, shift, scale, level)
 
 
@@ -242,7 +242,7 @@ def controller_evaluator(name: str, nthread: int = 1) -> Evaluate:
 
     def evaluate(scenario: Scenario, seeds: Sequence[int]) -> Array:
         rows = batch_metrics(scenario, template, list(seeds), nthread=nthread)
-        return _as_min_h([None if r.get("diverged") else r.get("min_h_m") for r in rows])
+        return as_min_h([None if r.get("diverged") else r.get("min_h_m") for r in rows])
 
     return evaluate
 
@@ -257,7 +257,7 @@ def ideal_evaluator(margin_m: float) -> Evaluate:
     return evaluate
 
 
-def _as_min_h(values: Sequence[float | None] | Array) -> Array:
+def as_min_h(values: Sequence[float | None] | Array) -> Array:
     """The min h of each run [m], a failed run (None, NaN) as -inf: a violation."""
     out = np.array([-np.inf if v is None else float(v) for v in values], dtype=float)
     out[np.isnan(out)] = -np.inf
