@@ -150,3 +150,13 @@ def test_importance_sampling_of_a_design_agrees_with_plain_monte_carlo() -> None
     est = rare.estimate(scenario, evaluate, RUN_SEEDS[:600], SEARCH_SEEDS[:300])
     assert 0.01 < plain.probability < 0.06 and est.effective_runs > 20
     assert est.lower <= plain.upper and plain.lower <= est.upper  # the intervals overlap
+
+
+def test_the_ideal_is_matched_at_a_stated_level() -> None:
+    """P(violation) <= 1e-3 from 16.4 mm on (the quadrature: 2.67e-3 at 15, 4.9e-4 at 17.5 mm)."""
+    from testbed.study.frontier.ideal import ideal_margin_at_level
+
+    m = ideal_margin_at_level(PAPER, 1e-3, resolution_m=2.5e-4, directions=120)
+    assert 0.015 < m < 0.0175
+    p_at, p_below = ideal_probability(PAPER, [m, m - 2.5e-4], directions=120, radii=81)
+    assert p_at <= 1e-3 < p_below

@@ -269,3 +269,28 @@ def _ray_mass(r: Array, h: Array) -> Array:
         for a, b in zip(points[::2], points[1::2], strict=True):
             mass[i] += math.exp(-0.5 * a * a) - (0.0 if b == math.inf else math.exp(-0.5 * b * b))
     return mass
+
+
+def ideal_margin_at_level(scenario: Scenario, level: float, *, resolution_m: float = 2.5e-4,
+                          upper_m: float = 0.05, directions: int = 180, radii: int = 81
+                          ) -> float:
+    """The smallest margin [m] on a grid of ``resolution_m`` whose ideal P(violation) <= ``level``.
+
+    One :func:`ideal_probability` call over the whole margin grid (its cost is in the belief
+    draws, not in the margins), then the first grid margin at or below ``level``.
+
+    Raises
+    ------
+    ScenarioError
+        If ``level`` is not in (0, 1), or even ``upper_m`` violates more often than ``level``.
+
+    """
+    if not 0.0 < level < 1.0:
+        raise ScenarioError(f"a violation level in (0, 1), got {level!r}")
+    grid = np.round(np.arange(0.0, upper_m + 0.5 * resolution_m, resolution_m), 10)
+    p = ideal_probability(scenario, grid, directions=directions, radii=radii)
+    ok = np.flatnonzero(p <= level)
+    if not ok.size:
+        raise ScenarioError(f"the ideal violates more often than {level:g} even at margin "
+                            f"{upper_m * 1e3:g} mm")
+    return float(grid[ok[0]])
