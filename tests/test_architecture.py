@@ -219,3 +219,13 @@ def test_every_module_is_named_in_the_architecture_page() -> None:
              if not (ROOT / folder / name).is_file()]
     assert not missing, f"modules docs/architecture.md does not name: {missing}"
     assert not stale, f"docs/architecture.md names modules that do not exist: {stale}"
+
+
+def test_the_tests_import_the_packages_not_their_mirror_folders() -> None:
+    """``tests/controllers/`` mirrors ``controllers/``; the import must find the package."""
+    import controllers
+    import testbed
+
+    for package in (controllers, testbed):
+        assert package.__file__ is not None, f"{package.__name__} is a namespace package"
+        assert Path(package.__file__).parent == ROOT / package.__name__
