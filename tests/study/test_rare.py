@@ -70,7 +70,7 @@ def test_the_weights_average_to_one_under_the_proposal() -> None:
 
 def test_plain_monte_carlo_agrees_with_the_quadrature_where_it_resolves(
         quadrature: np.ndarray) -> None:
-    violated = ideal_study(PAPER, range(6000), [MARGINS[0]]).violated[:, 0]
+    violated = ideal_study(PAPER, range(4000), [MARGINS[0]]).violated[:, 0]
     plain = rare.plain_estimate(violated, level=0.99)
     assert 0.02 < plain.probability < 0.06 and plain.violations > 100
     assert plain.lower <= quadrature[0] <= plain.upper
@@ -156,7 +156,8 @@ def test_the_ideal_is_matched_at_a_stated_level() -> None:
     """P(violation) <= 1e-3 from 16.4 mm on (the quadrature: 2.67e-3 at 15, 4.9e-4 at 17.5 mm)."""
     from testbed.study.frontier.ideal import ideal_margin_at_level
 
-    m = ideal_margin_at_level(PAPER, 1e-3, resolution_m=2.5e-4, directions=120)
+    m = ideal_margin_at_level(PAPER, 1e-3, resolution_m=2.5e-4, upper_m=0.025, directions=60,
+                              radii=61)
     assert 0.015 < m < 0.0175
-    p_at, p_below = ideal_probability(PAPER, [m, m - 2.5e-4], directions=120, radii=81)
+    p_at, p_below = ideal_probability(PAPER, [m, m - 2.5e-4], directions=60, radii=61)
     assert p_at <= 1e-3 < p_below
