@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from testbed.study.fmt import DOES_NOT_HOLD, HOLDS
+from testbed.study.fmt import DOES_NOT_HOLD, HOLDS, TIE
 from testbed.study.report.layout import LINKED
 
 #: The tables of the context, in the order the report shows them.
@@ -29,9 +29,9 @@ th,td{border:1px solid #bbb;padding:.25em .5em;text-align:left;vertical-align:to
 th{background:#eee}tr:nth-child(even) td{background:#fafafa}
 figure{margin:1em 0}figure img,video{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:.9em;color:#444}pre{background:#f6f6f6;padding:.6em;overflow-x:auto;
-font-size:.8em}.note{color:#555;font-size:.9em}.holds{color:#060}.nothold{color:#a00}
+font-size:.8em}.note{color:#555;font-size:.9em}.holds{color:#060}.nothold{color:#a00}.tie{color:#850}
 """
-_VERDICT_CLASS = {HOLDS: ' class="holds"', DOES_NOT_HOLD: ' class="nothold"'}
+_VERDICT_CLASS = {HOLDS: ' class="holds"', DOES_NOT_HOLD: ' class="nothold"', TIE: ' class="tie"'}
 Lines = tuple[list[str], list[str]]
 #: The figure that opens the report, right before the matched-safety table.
 LEAD_FIGURE = "frontier"
@@ -48,7 +48,7 @@ def _md_cell(text: Any) -> str:
 
 
 def _html_table(t: Mapping[str, Any]) -> str:
-    """An HTML table; verdict cells get the class ``holds`` or ``nothold``."""
+    """An HTML table; verdict cells get the class ``holds``, ``nothold`` or ``tie``."""
     head = "".join(f"<th>{_e(h)}</th>" for h in t["headers"])
     body = ["<tr>" + "".join(f"<td{_VERDICT_CLASS.get(str(c), '')}>{_e(c)}</td>" for c in row)
             + "</tr>" for row in t["rows"]]
