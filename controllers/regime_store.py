@@ -28,7 +28,7 @@ from controllers.lti.spec import LTISpec, load_lti
 from controllers.mpc.controller import MPC
 from controllers.mpc.store import PREDICTION_MODEL_FILE, load_prediction_model
 from controllers.safety.antiwindup import AntiWindup
-from controllers.safety.cbf import CBFFilter
+from controllers.safety.cbf.filter import CBFFilter
 from testbed.errors import ControllerError
 
 #: The regime of a stored controller that records none (the paper's: the only one before).
@@ -103,11 +103,6 @@ def _makers(directory: Path) -> dict[str, Callable[[], Controller]]:
     return makers
 
 
-def stored_names(directory: Path) -> list[str]:
-    """The controller names a regime's folder offers (sidecars read, no matrices loaded)."""
-    return list(_makers(directory)) if directory.is_dir() else []
-
-
 def regimes(root: Path) -> list[str]:
     """The regimes with a folder of stored controllers under ``root``."""
     return sorted(p.name for p in root.iterdir() if p.is_dir() and _makers(p))
@@ -124,12 +119,24 @@ def has_regime_controller(root: Path, regime: str, name: str) -> bool:
     return directory != root and directory.is_dir() and name in _makers(directory)
 
 
-def regime_controller(root: Path, regime: str, name: str) -> Controller:
-    """``REGIME/NAME``: controller ``name`` built from ``root/regime``, tagged with the regime."""
+def check_regime_name(root: Path, regime: str, name: str) -> Callable[[], Controller]:
+    """The maker of ``REGIME/NAME`` under ``root/regime`` (sidecars read, no matrices loaded).
+
+    Raises
+    ------
+    ControllerError
+        If the regime's folder has no controller ``name``, with the valid names.
+
+    """
     directory = root / regime
     makers = _makers(directory) if directory.is_dir() else {}
     if name not in makers:
         valid = ", ".join(f"{regime}/{n}" for n in makers) or "none (run synthesize --regime)"
         raise ControllerError(f"regime {regime!r} has no stored controller {name!r} under "
                               f"{directory}; valid: {valid}")
-    return tag(makers[name](), regime)
+    return makers[name]
+
+
+def regime_controller(root: Path, regime: str, name: str) -> Controller:
+    """``REGIME/NAME``: controller ``name`` built from ``root/regime``, tagged with the regime."""
+    return tag(check_regime_name(root, regime, name)(), regime)

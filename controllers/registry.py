@@ -33,12 +33,12 @@ from controllers.mpc.torque import TorqueMPC
 from controllers.regime_store import (
     LEGACY_REGIME,
     STORED_BUILTINS,
+    check_regime_name,
     regime_controller,
     regime_dir,
-    stored_names,
     tag,
 )
-from controllers.safety.cbf import CBFFilter
+from controllers.safety.cbf.filter import CBFFilter
 from controllers.safety.governor import ReferenceGovernor
 from controllers.safety.hocbf import HOCBFComputedTorque
 from testbed.errors import ControllerError
@@ -221,8 +221,7 @@ def resolve_controller(name_or_path: str) -> Factory:
         return lambda: lti_controller(load_lti(name_or_path))  # an acceleration design too
     regime, sep, short = name_or_path.partition("/")
     if sep and (SYNTHESIZED_DIR / regime).is_dir():  # REGIME/NAME (controllers/regime_store.py)
-        if short not in stored_names(SYNTHESIZED_DIR / regime):
-            regime_controller(SYNTHESIZED_DIR, regime, short)  # raises, naming the valid ones
+        check_regime_name(SYNTHESIZED_DIR, regime, short)
         return functools.partial(regime_controller, SYNTHESIZED_DIR, regime, short)
     if not sep and (SYNTHESIZED_DIR / f"{name_or_path}.npz").is_file():
         return functools.partial(synthesized, name_or_path)

@@ -88,7 +88,7 @@ def campaign_seeds(scenario: Scenario, runs: int = 1000, seed: int = 0) -> list[
 
 
 def ideal_tracker(p_ref: Array, t: Array, believed: Array, true: Array, ring_radius: float,
-                  margins_m: Sequence[float]) -> dict[str, Array]:
+                  margins_m: Sequence[float] | Array) -> dict[str, Array]:
     """The ideal tracker's measures for S believed/true centres and M margins.
 
     Closed form of :func:`testbed.arm.projection.project_outside_disc` (equal to rounding,
@@ -220,8 +220,9 @@ def ideal_study(scenario: Scenario, seeds: Sequence[int],
                       violated=res["min_h_m"] < 0)
 
 
-def ideal_probability(scenario: Scenario, margins_m: Sequence[float], *, directions: int = 360,
-                      radii: int = 161, reach: float = 8.0, chunk: int = 4000) -> Array:
+def ideal_probability(scenario: Scenario, margins_m: Sequence[float] | Array, *,
+                      directions: int = 360, radii: int = 161, reach: float = 8.0,
+                      chunk: int = 4000) -> Array:
     """P(violation) of the belief-aware ideal at each margin, by quadrature over the belief draw.
 
     The ideal's min h is a function of the standard draw y alone (no dynamics, no noise).

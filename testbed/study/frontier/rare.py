@@ -150,8 +150,11 @@ def proposal(scenario: Scenario, shift: Sequence[float] | Array, scale: float = 
 
 def weights(seeds: Sequence[int], shift: Sequence[float] | Array, scale: float = 1.0) -> Array:
     """Target-over-proposal density ratio of each proposal run, c^2 exp((|z|^2 - |y|^2) / 2)."""
-    mu, c = _shift(shift), _scale(scale)
-    z = _draws(seeds)
+    return _weights_at(_draws(seeds), _shift(shift), _scale(scale))
+
+
+def _weights_at(z: Array, mu: Array, c: float) -> Array:
+    """:func:`weights` of the standard draws ``z`` (S, 2) themselves."""
     y = c * z + mu
     return np.asarray(c * c * np.exp(0.5 * (np.sum(z * z, axis=1) - np.sum(y * y, axis=1))),
                       dtype=np.float64)
@@ -214,7 +217,7 @@ def cross_entropy_shift(scenario: Scenario, evaluate: Evaluate, seeds: Sequence[
         trace.append({"shift_x": float(mu[0]), "shift_y": float(mu[1]), "scale": c,
                       "level_m": level})
         pick = min_h <= level
-        w = weights(seeds, mu, c)[pick]
+        w = _weights_at(z, mu, c)[pick]
         y = c * z[pick] + mu
         mu = (w[:, None] * y).sum(axis=0) / w.sum()
         c = float(np.sqrt((w * np.sum((y - mu) ** 2, axis=1)).sum() / (2 * w.sum())))

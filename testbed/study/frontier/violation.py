@@ -17,6 +17,7 @@ from __future__ import annotations
 from typing import Any
 
 from testbed.campaign.pins import code_pin
+from testbed.errors import TestbedError
 from testbed.scenarios import Scenario
 from testbed.study.frontier import rare
 from testbed.study.frontier.ideal import campaign_seeds
@@ -55,8 +56,6 @@ def violation_probability(scenario: Scenario, controller: str, *, runs: int = 60
 
     """
     if method not in METHODS:
-        from testbed.errors import TestbedError
-
         raise TestbedError(f"unknown method {method!r}; valid: {', '.join(METHODS)}")
     evaluate = rare.controller_evaluator(controller, nthread=nthread)
     seeds = campaign_seeds(scenario, runs, seed)
