@@ -31,7 +31,7 @@ from controllers.baselines import StaticRepulsive
 from controllers.lti.executor import LTIController
 from controllers.lti.inverse_dynamics import InverseDynamics
 from controllers.mpc.controller import MPC
-from controllers.safety.cbf import CBFFilter
+from controllers.safety.cbf.filter import CBFFilter
 from controllers.safety.governor import ReferenceGovernor
 from controllers.safety.hocbf import HOCBFComputedTorque
 from testbed.errors import ControllerError

@@ -171,8 +171,6 @@ def test_importing_the_arm_and_controllers_sets_no_environment_and_loads_no_rend
 
 #: Most modules or subpackages a folder may hold at its top level.
 MAX_ROOMS = 12
-#: Modules that may share a name prefix in one folder (the safety filter and its parts).
-PREFIX_ALLOWED = {("controllers/safety", "cbf")}
 
 
 def _folders() -> dict[str, list[str]]:
@@ -199,7 +197,7 @@ def test_no_family_hides_behind_a_name_prefix() -> None:
         stems = [r.removesuffix(".py") for r in rooms]
         for prefix in {s.split("_")[0] for s in stems if "_" in s}:
             members = [s for s in stems if s == prefix or s.startswith(prefix + "_")]
-            if len(members) >= 3 and (folder, prefix) not in PREFIX_ALLOWED:
+            if len(members) >= 3:
                 families.append(f"{folder}: {members}")
     assert not families, f"prefix families that could be folders: {families}"
 

@@ -40,7 +40,7 @@ from controllers.batched import BatchPolicy
 from testbed.arm.types import Array
 from testbed.errors import ControllerError
 
-#: The anti-windup schemes of :class:`controllers.safety.cbf.CBFFilter`.
+#: The anti-windup schemes of :class:`controllers.safety.cbf.filter.CBFFilter`.
 AntiWindup = Literal["none", "back_calculation", "model_recovery"]
 ANTI_WINDUP_SCHEMES: tuple[str, ...] = get_args(AntiWindup)
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from controllers.base import SAFETY_ACTIVE, ControllerContext, Observation
 from controllers.baselines import ComputedTorque
-from controllers.safety.cbf import DEFAULT_DISTANCE_MARGIN
+from controllers.safety.cbf.filter import DEFAULT_DISTANCE_MARGIN
 from testbed.arm.kinematics import Barrier
 from testbed.arm.types import Array
 from testbed.errors import ControllerError

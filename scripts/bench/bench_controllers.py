@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from controllers.base import Controller  # noqa: E402
 from controllers.mpc.controller import MPC  # noqa: E402
 from controllers.registry import controller_names, make_controller  # noqa: E402
-from controllers.safety.cbf import CBFFilter  # noqa: E402
+from controllers.safety.cbf.filter import CBFFilter  # noqa: E402
 from testbed.errors import TestbedError  # noqa: E402
 from testbed.runner import simulate  # noqa: E402
 from testbed.scenarios import resolve_scenario  # noqa: E402

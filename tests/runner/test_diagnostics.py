@@ -18,7 +18,7 @@ from controllers.baselines import VelocityPD
 from controllers.batched import LoopedPolicy, batched_policy
 from controllers.measurements import safety_signal
 from controllers.registry import make_controller
-from controllers.safety.cbf import CBFFilter
+from controllers.safety.cbf.filter import CBFFilter
 from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.reference import sample_trajectory
 from testbed.errors import ControllerError

@@ -17,7 +17,7 @@ import pytest
 from conftest import shortened
 from controllers.measurements import safety_signal
 from controllers.registry import make_controller
-from controllers.safety.cbf import DEFAULT_DISTANCE_MARGIN, DEFAULT_GAMMA_CBF
+from controllers.safety.cbf.filter import DEFAULT_DISTANCE_MARGIN, DEFAULT_GAMMA_CBF
 from testbed.arm.kinematics import Barrier, forward_kinematics
 from testbed.errors import FigureError
 from testbed.runner import simulate

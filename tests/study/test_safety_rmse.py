@@ -3,7 +3,7 @@
 Mass corners on `paper`: `dsa_mu` keeps min h >= 0 and `mu` violates at the four corners in
 `tests/design/test_designs.py::test_dsa_mu_safe_and_mu_violates_at_mass_corners` (full 7 s runs);
 `mu_cbf` (and `pd_cbf`) keep min h >= 0 at the corners in
-``tests/controllers/safety/test_cbf.py` (the mass-corner test of `mu_cbf`).
+``tests/controllers/safety/cbf/test_cbf.py` (the mass-corner test of `mu_cbf`).
 This file adds `ctc` at the same corners, so the four controllers of the issue are all covered.
 
 The regression bounds hold the values measured on this testbed (seed 0, full 7 s runs,

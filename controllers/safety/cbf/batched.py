@@ -1,16 +1,16 @@
 """The CBF safety filter for N runs in lockstep: :class:`BatchedCBF` (``pd_cbf``, ``mu_cbf``).
 
 The nominal controller runs as its own batched policy (``BatchedPD``, ``BatchedLTI``, or looped
-copies) and the filter of :mod:`controllers.safety.cbf` is applied to all N nominal commands at
-once:
+copies) and the filter of :mod:`controllers.safety.cbf.filter` is applied to all N nominal commands
+at once:
 
     u* = argmin ||u - u_nom||^2   s.t.   a . u >= b,   lo <= u <= hi,
     a = grad h(q) [m/rad],   b = -gamma (h(q) - d_m) [m/s],
 
 with each run's own believed obstacle in h. The batched form solves it with the *exact*
 projection only (:func:`project_halfspace_box_batch`, the vectorized
-:func:`controllers.safety.cbf.project_halfspace_box`); it never calls a QP solver. The single filter
-returns the verified ProxQP answer when it agrees with the exact one within ``tol`` (1e-6
+:func:`controllers.safety.cbf.filter.project_halfspace_box`); it never calls a QP solver. The single
+filter returns the verified ProxQP answer when it agrees with the exact one within ``tol`` (1e-6
 rad/s), so the two executors differ by at most that much per step. Each run's ``safety_active``
 (:mod:`controllers.base`) is its step's count in ``stats["active"]``, as the single filter's.
 """
@@ -43,8 +43,8 @@ def project_halfspace_box_batch(
 ) -> tuple[Array, Array, Array]:
     """Exact projections of N commands onto {u : a_i . u >= b_i, lo_i <= u <= hi_i}.
 
-    Run by run the same algorithm as :func:`controllers.safety.cbf.project_halfspace_box`: with
-    u(lam) = clip(u_nom + lam a, lo, hi), phi(lam) = a . u(lam) is evaluated at every positive
+    Run by run the same algorithm as :func:`controllers.safety.cbf.filter.project_halfspace_box`:
+    with u(lam) = clip(u_nom + lam a, lo, hi), phi(lam) = a . u(lam) is evaluated at every positive
     breakpoint of every run at once (sorted per run), and the root phi(lam) = b is interpolated
     linearly in the first segment whose end reaches b.
 
@@ -139,7 +139,7 @@ def command_box(lo: Array, hi: Array, qdot: Array, dev: Array,
 class BatchedCBF(BatchPolicy):
     """A batched nominal policy followed by the CBF filter for N runs (exact projection only).
 
-    Per-run statistics (the cheap part of :class:`controllers.safety.cbf.FilterStats`) are in
+    Per-run statistics (the cheap part of :class:`controllers.safety.cbf.filter.FilterStats`) are in
     :attr:`stats`: ``active`` (steps with a positive multiplier, infeasible ones included, as
     the single filter counts), ``infeasible``, ``correction_sum`` and ``correction_max``
     (||u - u_nom||_2 [rad/s]); :meth:`run_stats` gives run i's as a dict.
@@ -157,8 +157,8 @@ class BatchedCBF(BatchPolicy):
     torque_aware : bool
         Intersect the box with qdot +- tau_max / kv, per run.
     anti_windup : {"none", "back_calculation", "model_recovery"}
-        As :class:`controllers.safety.cbf.CBFFilter`'s: back-calculation hands the filtered commands
-        to ``nominal.back_calculate(u)`` (N, 3) (``BatchedLTI``); model recovery keeps the
+        As :class:`controllers.safety.cbf.filter.CBFFilter`'s: back-calculation hands the filtered
+        commands to ``nominal.back_calculate(u)`` (N, 3) (``BatchedLTI``); model recovery keeps the
         runs' deviations xi (N, 3) (:mod:`controllers.safety.antiwindup`).
     recovery_gain : array (3, 3), optional
         K of model recovery (required with it).

@@ -23,7 +23,7 @@ counts in ``FilterStats.active``, where the half-space binds (lam > 0, infeasibl
 included) and the command was moved onto it; clipping to the box alone is not counted.
 
 Batched. :meth:`CBFFilter.batched` runs N filters in lockstep
-(:class:`controllers.safety.cbf_batched.BatchedCBF`) with the exact projection only, no QP; the
+(:class:`controllers.safety.cbf.batched.BatchedCBF`) with the exact projection only, no QP; the
 verified QP path stays this single filter's (and is the tests' oracle).
 """
 
@@ -38,8 +38,8 @@ import numpy as np
 from controllers.base import SAFETY_ACTIVE, Controller, ControllerContext, Observation
 from controllers.batched import BatchPolicy, LoopedPolicy, batched_policy, copies
 from controllers.safety.antiwindup import AntiWindup, ModelRecovery, check_scheme
-from controllers.safety.cbf_batched import CBF_SAFETY_KIND, BatchedCBF, command_box
-from controllers.safety.cbf_qp import solve_filter_qp
+from controllers.safety.cbf.batched import CBF_SAFETY_KIND, BatchedCBF, command_box
+from controllers.safety.cbf.qp import solve_filter_qp
 from testbed.arm.kinematics import Barrier
 from testbed.arm.types import Array
 from testbed.errors import ControllerError, FilterSolveError
@@ -279,7 +279,7 @@ class CBFFilter(Controller):
     def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
         """N filters in lockstep: the nominal's own batched policy + the exact projection.
 
-        :class:`~controllers.safety.cbf_batched.BatchedCBF` never calls the QP (within ``tol`` of
+        :class:`~controllers.safety.cbf.batched.BatchedCBF` never calls the QP (within ``tol`` of
         this filter); ``always_solve``, or anti-windup without a batched ``back_calculate``, loops.
         """
         nominal = None if self.always_solve else batched_policy(self.nominal, n, nthread=nthread)

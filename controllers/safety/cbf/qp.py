@@ -1,8 +1,8 @@
 """The CBF filter's QP through ``qpsolvers`` (ProxQP, dense, warm-started, duality gap checked).
 
-:class:`controllers.safety.cbf.CBFFilter` calls it when clip(u_nom) violates the half-space and
-checks its answer against the exact projection
-(:func:`controllers.safety.cbf.project_halfspace_box`).
+:class:`controllers.safety.cbf.filter.CBFFilter` calls it when clip(u_nom) violates the half-space
+and checks its answer against the exact projection
+(:func:`controllers.safety.cbf.filter.project_halfspace_box`).
 """
 
 from __future__ import annotations

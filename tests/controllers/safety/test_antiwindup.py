@@ -19,8 +19,8 @@ from controllers.baselines import VelocityPD
 from controllers.lti.executor import LTIController
 from controllers.lti.spec import LTISpec
 from controllers.registry import make_controller, synthesized
-from controllers.safety.cbf import DEFAULT_TOLERANCE, CBFFilter
-from controllers.safety.cbf_batched import BatchedCBF
+from controllers.safety.cbf.batched import BatchedCBF
+from controllers.safety.cbf.filter import DEFAULT_TOLERANCE, CBFFilter
 from testbed.arm.kinematics import Barrier
 from testbed.arm.reference import JointTrajectory
 from testbed.errors import ControllerError
@@ -32,10 +32,11 @@ pytestmark = pytest.mark.shipped("mu.npz")
 
 #: `nominal` cut to 3.5 s: the filter acts on t ~ 1.4-2.5 s, the recovery follows.
 NOMINAL_SHORT = shortened("nominal", 3.5)
-#: `paper` cut to 2.5 s (as tests/controllers/safety/test_cbf_batched.py): the obstacle arc is
+#: `paper` cut to 2.5 s (as tests/controllers/safety/cbf/test_cbf_batched.py): the obstacle arc is
 #inside it.
 PAPER_SHORT = shortened("paper", 2.5)
-#: Closed-loop bounds of tests/controllers/safety/test_cbf_batched.py (q, h [rad, m]; qdot [rad/s]).
+#: Closed-loop bounds of tests/controllers/safety/cbf/test_cbf_batched.py (q, h [rad, m]; qdot
+#[rad/s]).
 STATE_ATOL, QDOT_ATOL = 1e-8, 1e-6
 
 

@@ -9,8 +9,8 @@ from conftest import kkt_residual, paper_corner
 from controllers.base import ControllerContext, Observation
 from controllers.baselines import ComputedTorque, VelocityPD
 from controllers.registry import make_mu_cbf, make_pd_cbf
-from controllers.safety.cbf import CBFFilter, project_halfspace_box
-from controllers.safety.cbf_qp import solve_filter_qp
+from controllers.safety.cbf.filter import CBFFilter, project_halfspace_box
+from controllers.safety.cbf.qp import solve_filter_qp
 from testbed.arm.kinematics import Barrier, forward_kinematics
 from testbed.arm.model import NominalArm
 from testbed.arm.reference import sample_trajectory

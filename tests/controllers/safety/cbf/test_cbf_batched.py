@@ -20,8 +20,8 @@ from controllers.baselines import VelocityPD
 from controllers.batched import BatchedPD, LoopedPolicy, has_batched
 from controllers.lti.batched import BatchedLTI
 from controllers.registry import make_mu_cbf, make_pd_cbf
-from controllers.safety.cbf import DEFAULT_TOLERANCE, CBFFilter, project_halfspace_box
-from controllers.safety.cbf_batched import BatchedCBF, project_halfspace_box_batch
+from controllers.safety.cbf.batched import BatchedCBF, project_halfspace_box_batch
+from controllers.safety.cbf.filter import DEFAULT_TOLERANCE, CBFFilter, project_halfspace_box
 from testbed.arm.kinematics import Barrier, forward_kinematics
 from testbed.arm.model import NominalArm
 from testbed.arm.reference import sample_trajectory
