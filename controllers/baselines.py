@@ -104,7 +104,10 @@ class ComputedTorque(Controller):
 #: Safety-to-tracking gain ratio of the static repulsive law: beta = alpha / (1 - alpha) with
 #: alpha = 0.675, the DC safety ratio of the synthesized dsa_mu (results/robustness.md).
 DEFAULT_REPULSIVE_RATIO = 0.675 / (1 - 0.675)
-#: Activation level of the repulsive law [m], the same h_act as dsa_mu.
+#: Activation level of the repulsive law [m], the same h_act as dsa_mu. Tied to ``paper``'s
+#: geometry (its 30 mm intrusion): on a 45 mm intrusion even 35 mm violated once in 200 runs.
+#: No verdict rests on it: the matched study (:mod:`testbed.study.frontier.matched`) searches
+#: each design's knob on each scenario.
 DEFAULT_REPULSIVE_ACTIVATION = 0.03
 
 

@@ -18,24 +18,32 @@ MPC (``mpc``,          ``d_m``: the obstacle rows keep h >= d_m (``distance_marg
 :func:`with_margin` returns a fresh controller with the knob set; the controller's class,
 gains and stored matrices are otherwise unchanged. Controllers without a safety mechanism
 (``pd``, ``ctc``, ``hinf``, ``mu``) have no knob.
+
+Every knob value passes one rule, :func:`check_margin` (a finite number in [0, 0.5] m, > 0 for
+an activation level; a bool, a string or NaN is refused): ``run --margin``, ``NAME@M`` (in
+``run``, ``montecarlo``, ``falsify``), ``frontier --grid`` and a stored sidecar's
+``activation_m`` all go through it (it is defined in :mod:`controllers.lti.sidecar`, below
+this module, and named here).
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 
 from controllers.base import Controller
 from controllers.baselines import StaticRepulsive
 from controllers.lti.executor import LTIController
 from controllers.lti.inverse_dynamics import InverseDynamics
+from controllers.lti.sidecar import MAX_MARGIN_M, check_margin, parse_margin
 from controllers.mpc.controller import MPC
 from controllers.safety.cbf.filter import CBFFilter
 from controllers.safety.governor import ReferenceGovernor
 from controllers.safety.hocbf import HOCBFComputedTorque
 from testbed.errors import ControllerError
 
+__all__ = ["MAX_MARGIN_M", "SAFETY_GROUP", "check_margin", "knob_name", "margin_of",
+           "parse_margin", "with_margin"]
 #: The measurement group whose activation is an LTI controller's knob.
 SAFETY_GROUP = "safety_signal"
 
@@ -77,8 +85,7 @@ def with_margin(controller: Controller, margin: float) -> Controller:
     Raises
     ------
     ControllerError
-        If the controller has no safety knob, or the margin is not a finite number >= 0
-        (> 0 for an activation level).
+        If the controller has no safety knob, or the margin breaks :func:`check_margin`.
 
     """
     name = knob_name(controller)
@@ -86,10 +93,7 @@ def with_margin(controller: Controller, margin: float) -> Controller:
         raise ControllerError(f"{controller.name} has no safety knob (only safety-aware "
                               "controllers do: an LTI design with a safety signal, a CBF "
                               "filter, MPC, pd_repulsive)")
-    if not (isinstance(margin, int | float) and math.isfinite(margin) and margin >= 0
-            and (margin > 0 or name != "h_act")):
-        raise ControllerError(f"{controller.name}: {name} must be a finite number "
-                              f"{'> 0' if name == 'h_act' else '>= 0'} [m], got {margin!r}")
+    margin = check_margin(margin, name, controller.name)
     if isinstance(controller, InverseDynamics):
         inner = with_margin(controller.inner, margin)
         assert isinstance(inner, LTIController)

@@ -67,8 +67,18 @@ def _designs(directory: Path) -> list[str]:
                   if "." not in p.stem and p.with_suffix(".json").is_file())
 
 
+def _load(path: Path) -> LTISpec:
+    """The stored design ``path`` (stamp checked), refused if its sidecar names another design."""
+    spec = load_lti(path)
+    if spec.name != path.stem:
+        raise ControllerError(f"{path}: the stored design {path.stem!r} holds the design named "
+                              f"{spec.name!r} (files renamed or swapped); restore them or "
+                              f"re-synthesize")
+    return spec
+
+
 def _lti(path: Path) -> Controller:
-    return lti_controller(load_lti(path))
+    return lti_controller(_load(path))
 
 
 def _mpc(path: Path) -> MPC:
@@ -76,7 +86,7 @@ def _mpc(path: Path) -> MPC:
 
 
 def _mu_cbf(path: Path, anti_windup: AntiWindup, name: str) -> CBFFilter:
-    return CBFFilter(LTIController(load_lti(path)), anti_windup=anti_windup, name=name)
+    return CBFFilter(LTIController(_load(path)), anti_windup=anti_windup, name=name)
 
 
 def _velocity_level(side: Path) -> bool:

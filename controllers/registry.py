@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import functools
 import importlib.resources
-import math
 from collections.abc import Callable
 from pathlib import Path
 
 from controllers.base import Controller
 from controllers.baselines import ComputedTorque, StaticRepulsive, VelocityPD
-from controllers.knobs import with_margin
+from controllers.knobs import parse_margin, with_margin
 from controllers.lti.executor import LTIController
 from controllers.lti.inverse_dynamics import lti_controller
 from controllers.lti.matlab import load_mat
@@ -41,7 +40,7 @@ from controllers.regime_store import (
 from controllers.safety.cbf.filter import CBFFilter
 from controllers.safety.governor import ReferenceGovernor
 from controllers.safety.hocbf import HOCBFComputedTorque
-from testbed.errors import ControllerError
+from testbed.errors import ControllerError, TestbedError
 
 #: Where synthesized controllers (NAME.npz + NAME.json) and the MPC model are looked up.
 SYNTHESIZED_DIR = Path(str(importlib.resources.files("controllers") / "synthesized"))
@@ -53,7 +52,19 @@ def synthesized(name: str) -> LTIController:
     if not path.is_file():
         raise ControllerError(f"synthesized controller {str(path)!r} does not exist; run "
                               "`python -m testbed synthesize` first")
-    return LTIController(load_lti(path))
+    return checked_name(LTIController(load_lti(path)), name, path)
+
+
+def checked_name(controller: LTIController, name: str, path: Path) -> LTIController:
+    """``controller`` if its sidecar names it ``name``; a design stored under another name is not.
+
+    Two designs' files swapped in pairs (``mu.*`` and ``hinf.*``) are refused here.
+    """
+    if controller.spec.name != name:
+        raise ControllerError(f"{path}: the stored design {name!r} holds the design named "
+                              f"{controller.spec.name!r} (files renamed or swapped); restore "
+                              f"them or re-synthesize")
+    return controller
 
 
 def make_pd_cbf() -> CBFFilter:
@@ -191,18 +202,13 @@ def resolve_controller(name_or_path: str) -> Factory:
     ------
     ControllerError
         For an unknown name, a missing file, a built-in whose stored files are missing, or a
-        knob that is not a finite number >= 0.
+        knob that breaks :func:`controllers.knobs.check_margin` (the controller's own rule,
+        ``h_act`` > 0, applies when it is built; :func:`check_knob` applies it up front).
 
     """
     base, at, knob = name_or_path.rpartition("@")
     if at and base:
-        try:
-            margin = float(knob)
-        except ValueError:
-            margin = math.nan
-        if not (math.isfinite(margin) and margin >= 0):
-            raise ControllerError(f"controller {name_or_path!r}: after '@' comes the safety knob "
-                                  f"in metres (finite, >= 0), e.g. mu_cbf@0.02, got {knob!r}")
+        margin = _knob_value(name_or_path, knob)
         return functools.partial(_with_knob, resolve_controller(base), margin)
     if name_or_path in BUILTIN:
         missing = [f for f in _BUILTIN_FILES.get(name_or_path, ())
@@ -229,6 +235,42 @@ def resolve_controller(name_or_path: str) -> Factory:
         f"unknown controller {name_or_path!r}; valid: {', '.join(controller_names())} "
         f"(or a path to NAME.npz or K.mat)"
     )
+
+
+def _knob_value(name_or_path: str, knob: str) -> float:
+    """The M of ``NAME@M`` by the knobs' one rule (:func:`controllers.knobs.check_margin`)."""
+    try:
+        return parse_margin(knob, f"controller {name_or_path!r}")
+    except ControllerError as exc:
+        raise ControllerError(f"{exc}: after '@' comes the safety knob in metres, e.g. "
+                              f"mu_cbf@0.02") from None
+
+
+def check_knob(name_or_path: str) -> None:
+    """Refuse a ``NAME@M`` whose controller has no knob or whose knob refuses M, up front.
+
+    :func:`resolve_controller` checks M without reading a file; this builds the controller once
+    to apply its own knob's rule (``h_act`` > 0), so ``montecarlo``, ``falsify`` and
+    ``frontier`` refuse the value before any run instead of storing every run as failed. A
+    controller that cannot be built at all is left to fail where it runs (its runs say why).
+
+    Raises
+    ------
+    ControllerError
+        For an unknown name, a bad M, or a controller without a knob.
+
+    """
+    base, at, knob = name_or_path.rpartition("@")
+    if not (at and base):
+        resolve_controller(name_or_path)
+        return
+    margin = _knob_value(name_or_path, knob)
+    factory = resolve_controller(base)
+    try:
+        controller = factory()
+    except (TestbedError, OSError):
+        return
+    with_margin(controller, margin)
 
 
 def make_controller(name_or_path: str) -> Controller:

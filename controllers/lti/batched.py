@@ -68,13 +68,25 @@ class BatchedLTI(BatchPolicy):
     def reset(self, contexts: Sequence[ControllerContext]) -> None:  # noqa: D102
         super().reset(contexts)
         self._contexts = list(contexts)
-        self._template.reset(contexts[0])  # stacks the reference rows (shared by all runs)
-        self._rows = self._template.reference_rows  # type: ignore[attr-defined]
+        self._rows = self._reference_rows(contexts)
         self._centres = np.array([ctx.barrier.centre for ctx in contexts], dtype=float)
         self._ring = contexts[0].barrier.ring_radius
         for z in self._z:
             z[:] = 0.0
         self._flip = 0
+
+    def _reference_rows(self, contexts: Sequence[ControllerContext]) -> Array:
+        """The stacked reference rows: (T, size) when the runs share one reference, else
+        (T, N, size), one per run (a reference governor's projected references)."""
+        first = contexts[0].reference
+        self._template.reset(contexts[0])
+        if all(ctx.reference is first for ctx in contexts):
+            return self._template.reference_rows  # type: ignore[attr-defined]
+        rows = []
+        for ctx in contexts:
+            self._template.reset(ctx)
+            rows.append(self._template.reference_rows)  # type: ignore[attr-defined]
+        return np.ascontiguousarray(np.stack(rows, axis=1))
 
     def step(self, k: int, meas: Array) -> Array:  # noqa: D102
         n = self._n
@@ -119,10 +131,10 @@ class BatchedLTI(BatchPolicy):
 
     def _write_each(self, group: str, params: dict[str, float], k: int, meas: Array,
                     out: Array) -> None:
-        write, ref = MEASUREMENTS[group].write, self._ref
+        write = MEASUREMENTS[group].write
         assert write is not None
         for i, ctx in enumerate(self._contexts):
-            m = meas[i]
+            m, ref = meas[i], ctx.reference
             obs = Observation(k, k * CONTROL_PERIOD_S, m[:3], m[3:], ref.q[k], ref.qdot[k],
                               ref.qddot[k], m)
             write(obs, ctx, out[i], params)

@@ -27,11 +27,15 @@ The sidecar ``K.toml`` (next to ``K.mat``; keyword arguments of :func:`load_mat`
     variable = "S"                      # optional: the struct holding A, B, C, D, Ts
     regime = "paper"                    # optional: the regime it is for (docs/regimes.md)
     [input_params.safety_signal]        # parameters of groups that need them
-    activation_m = 0.05
+    activation_m = 0.05                 # the safety knob h_act: finite, in (0, 0.5] m
+
+Every value is checked as a stored sidecar's is (:mod:`controllers.lti.sidecar`): the right
+type, finite, in range (``activation_m = -5`` or ``nan`` is refused, naming the file).
 """
 
 from __future__ import annotations
 
+import math
 import tomllib
 import zlib
 from pathlib import Path
@@ -41,7 +45,9 @@ import numpy as np
 import scipy.io
 
 from controllers.lti.python_control import DEFAULT_METHOD, spec_from_matrices
+from controllers.lti.sidecar import check_input_params
 from controllers.lti.spec import LTISpec
+from controllers.measurements import MEASUREMENTS
 from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.errors import ControllerError
 
@@ -85,6 +91,16 @@ def read_sidecar(side: Path) -> dict[str, Any]:
                 isinstance(v, int | float) and not isinstance(v, bool) for v in params.values()):
             raise ControllerError(f"{side}: input_params.{group} must be a table of numbers, "
                                   f"got {params!r}")
+    # the values as a stored sidecar's (controllers/lti/sidecar.py): activation_m by the knob's
+    # rule, every other number finite; the spec checks them again when it is built
+    check_input_params(meta.get("input_params", {}),
+                       {g: m.params for g, m in MEASUREMENTS.items()}, str(side))
+    for key in ("name", "feedforward", "regime", "variable", "discretize"):
+        if key in meta and not meta[key].strip():
+            raise ControllerError(f"{side}: {key} must be a non-empty string, got {meta[key]!r}")
+    dt = meta.get("dt")
+    if dt is not None and not (math.isfinite(dt) and dt > 0):
+        raise ControllerError(f"{side}: dt must be a positive number of seconds, got {dt!r}")
     return meta
 
 
@@ -95,7 +111,8 @@ def _loadmat(path: Path) -> dict[str, Any]:
     except NotImplementedError:  # v7.3 is HDF5
         raise ControllerError(f"{path}: a MATLAB v7.3 (HDF5) file; save it as v7: "
                               "save K.mat A B C D Ts -v7") from None
-    except (ValueError, TypeError, OSError, EOFError, zlib.error, IndexError) as exc:
+    except (ValueError, TypeError, OSError, EOFError, zlib.error, IndexError,
+            scipy.io.matlab.MatReadError) as exc:  # MatReadError: an empty or truncated file
         reason = str(exc) or type(exc).__name__
         raise ControllerError(f"{path}: not a readable MATLAB .mat file ({reason})") from None
     return {k: v for k, v in data.items() if not k.startswith("__")}

@@ -18,8 +18,15 @@ Sidecar schema (version 1)::
       "plant_hash": "sha256:...",            # hash of the design plant, or null
       "regime": "paper",                     # optional: the regime it was designed for
                                              # (docs/regimes.md; absent: "paper")
-      "synthesis": {...}                     # free-form: weights, D-K history, gamma, mu
+      "synthesis": {...},                    # free-form: weights, D-K history, gamma, mu
+      "integrity": {"npz_sha256": "...",     # the stamp (controllers/lti/sidecar.py): sha256
+                    "plant_npz_sha256": "...",  # of NAME.npz, NAME.plant.npz (or null) and
+                    "sidecar_sha256": "..."}    # of this file's other content
     }
+
+Every field is checked (type, range; ``activation_m`` as the safety knob h_act), and a design
+loads only when its stamp matches its files: :func:`stamp_sidecar` (``python -m testbed stamp``)
+writes it, and :meth:`LTISpec.save` does on every save.
 """
 
 from __future__ import annotations
@@ -32,11 +39,22 @@ from typing import Any
 
 import numpy as np
 
+from controllers.lti.sidecar import (
+    SCHEMA_VERSION,
+    check_derived,
+    check_input_params,
+    plant_file,
+    read_sidecar,
+    stamped,
+    verify_stamp,
+    write_sidecar,
+)
 from controllers.measurements import MEASUREMENTS
 from testbed.arm.types import Array, CommandLevel
 from testbed.errors import ControllerError
 
-SCHEMA_VERSION = 1
+__all__ = ["MAX_SPECTRAL_RADIUS", "SCHEMA_VERSION", "LTISpec", "controller_files", "load_lti",
+           "plant_file", "stamp_sidecar"]
 #: Largest accepted spectral radius of A: integrators (|z| = 1) are allowed, growth is not.
 MAX_SPECTRAL_RADIUS = 1.0 + 1e-9
 
@@ -57,6 +75,15 @@ class LTISpec:
     metadata: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ControllerError(f"controller name must be a non-empty string, got {self.name!r}")
+        if self.feedforward is not None and (not isinstance(self.feedforward, str)
+                                             or not self.feedforward):
+            raise ControllerError(f"{self.name}: feedforward must be a measurement group name or "
+                                  f"None, got {self.feedforward!r}")
+        regime = self.metadata.get("regime")
+        if regime is not None and (not isinstance(regime, str) or not regime):
+            raise ControllerError(f"{self.name}: regime must be a regime name, got {regime!r}")
         mats = {k: np.array(getattr(self, k), dtype=float) for k in "ABCD"}
         n = mats["A"].shape[0] if mats["A"].ndim == 2 else -1
         if mats["A"].shape != (n, n):
@@ -72,6 +99,9 @@ class LTISpec:
                 f"{self.name}: unknown measurement group(s) {unknown}; "
                 f"valid: {sorted(MEASUREMENTS)}"
             )
+        params = check_input_params(self.input_params,
+                                    {g: m.params for g, m in MEASUREMENTS.items()}, self.name)
+        object.__setattr__(self, "input_params", params)
         for group in self.inputs:
             missing = [k for k in MEASUREMENTS[group].params
                        if k not in self.input_params.get(group, {})]
@@ -135,12 +165,17 @@ class LTISpec:
             "synthesis": self.metadata.get("synthesis", {}),
         }
 
-    def save(self, path: str | Path) -> tuple[Path, Path]:
-        """Write ``path.npz`` and ``path.json``; returns both paths."""
+    def save(self, path: str | Path, *, plant: bool = False) -> tuple[Path, Path]:
+        """Write ``path.npz`` and ``path.json``, stamped; returns both paths.
+
+        ``plant``: the design's ``path.plant.npz`` is already written and enters the stamp
+        (:func:`testbed.design.stored.save_design`); otherwise the design has none.
+        """
         npz, side = controller_files(path)
         npz.parent.mkdir(parents=True, exist_ok=True)
         np.savez(npz, A=self.A, B=self.B, C=self.C, D=self.D, dt=np.float64(self.dt))
-        side.write_text(json.dumps(self.sidecar(), indent=2, default=float) + "\n")
+        meta = json.loads(json.dumps(self.sidecar(), default=float))  # as a reader sees it
+        write_sidecar(side, stamped(meta, npz, plant_file(npz) if plant else None))
         return npz, side
 
 
@@ -149,29 +184,6 @@ def controller_files(path: str | Path) -> tuple[Path, Path]:
     path = Path(path)
     stem = path.name[: -len(path.suffix)] if path.suffix in (".npz", ".json") else path.name
     return path.with_name(stem + ".npz"), path.with_name(stem + ".json")
-
-
-def _read_sidecar(side: Path) -> dict[str, Any]:
-    """The sidecar's JSON object, with its required keys of the right types."""
-    try:
-        meta = json.loads(side.read_text(encoding="utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ControllerError(f"{side}: sidecar is not UTF-8 text (byte {exc.start})") from None
-    except json.JSONDecodeError as exc:
-        raise ControllerError(f"{side}: sidecar is not valid JSON: {exc}") from None
-    if not isinstance(meta, dict) or meta.get("schema_version") != SCHEMA_VERSION:
-        found = meta.get("schema_version") if isinstance(meta, dict) else type(meta).__name__
-        raise ControllerError(f"{side}: expected schema_version {SCHEMA_VERSION}, got {found!r}")
-    for key in ("name", "command_level", "dt", "inputs"):
-        if key not in meta:
-            raise ControllerError(f"{side}: sidecar lacks required key {key!r}")
-    dt = meta["dt"]
-    if isinstance(dt, bool) or not isinstance(dt, int | float) or not np.isfinite(dt) or dt <= 0:
-        raise ControllerError(f"{side}: dt must be a positive number of seconds, got {dt!r}")
-    inputs = meta["inputs"]
-    if not isinstance(inputs, list) or not all(isinstance(g, str) for g in inputs):
-        raise ControllerError(f"{side}: inputs must be a list of group names, got {inputs!r}")
-    return meta
 
 
 def _read_arrays(npz: Path) -> dict[str, Array]:
@@ -192,14 +204,20 @@ def _read_arrays(npz: Path) -> dict[str, Array]:
     return mats
 
 
-def load_lti(path: str | Path) -> LTISpec:
+def load_lti(path: str | Path, *, verify: bool = True, plant: bool = False) -> LTISpec:
     """Load and check ``NAME.npz`` + ``NAME.json`` (either path may be given).
+
+    ``verify=False`` skips the stamp (only :func:`stamp_sidecar` does, before stamping);
+    ``plant=True`` also checks ``NAME.plant.npz`` against it (what reads the plant does; the
+    controller itself never reads it, so a copied ``NAME.npz`` + ``NAME.json`` loads alone).
 
     Raises
     ------
     ControllerError
-        On a missing file, a wrong schema, shapes that do not fit the inputs, non-finite
-        entries, a dt that disagrees between files, or an unstable A.
+        On a missing file, a wrong schema, a field of the wrong type or out of range, shapes
+        that do not fit the inputs, non-finite entries, a dt that disagrees between files, an
+        unstable A, or (``verify``) a sidecar without its stamp, changed since, or whose
+        ``.npz`` (with ``plant``: ``.plant.npz``) is not the stamped one.
 
     """
     npz, side = controller_files(path)
@@ -207,16 +225,45 @@ def load_lti(path: str | Path) -> LTISpec:
     for file in (npz, side):
         if not file.is_file():
             raise ControllerError(f"controller file {str(file)!r} does not exist")
-    meta = _read_sidecar(side)
+    meta = read_sidecar(side)
     mats = _read_arrays(npz)
     dt = float(mats["dt"])
     if not np.isclose(dt, float(meta["dt"]), rtol=0, atol=1e-12):
         raise ControllerError(f"{base}: dt {dt} in .npz disagrees with {meta['dt']} in sidecar")
-    return LTISpec(
-        A=mats["A"], B=mats["B"], C=mats["C"], D=mats["D"], dt=dt, name=str(meta["name"]),
-        command_level=meta["command_level"], inputs=tuple(meta["inputs"]),
-        feedforward=meta.get("feedforward"),
-        input_params=dict(meta.get("input_params") or {}),
-        metadata={"plant_hash": meta.get("plant_hash"), "synthesis": meta.get("synthesis", {}),
-                  **({"regime": str(meta["regime"])} if meta.get("regime") else {})},
-    )
+    try:
+        spec = LTISpec(
+            A=mats["A"], B=mats["B"], C=mats["C"], D=mats["D"], dt=dt, name=str(meta["name"]),
+            command_level=meta["command_level"], inputs=tuple(meta["inputs"]),
+            feedforward=meta.get("feedforward"),
+            input_params=dict(meta.get("input_params") or {}),
+            metadata={"plant_hash": meta.get("plant_hash"),
+                      "synthesis": meta.get("synthesis", {}),
+                      **({"regime": str(meta["regime"])} if meta.get("regime") else {})},
+        )
+    except ControllerError as exc:
+        raise ControllerError(f"{side}: {exc}") from None
+    check_derived(side, meta, spec.sidecar())
+    if verify:
+        verify_stamp(side, npz, meta, plant=plant)
+    return spec
+
+
+def stamp_sidecar(path: str | Path) -> Path:
+    """Stamp a design's sidecar with the sha256 of its files (and its own); returns the sidecar.
+
+    The design is loaded and checked first, so only a valid design is stamped; its
+    ``NAME.plant.npz`` enters the stamp when it exists. For a sidecar that predates stamps, or
+    one edited on purpose: stamping says "these files belong together".
+
+    Raises
+    ------
+    ControllerError
+        Any check of :func:`load_lti` but the stamp itself.
+
+    """
+    npz, side = controller_files(path)
+    load_lti(npz, verify=False)
+    meta = read_sidecar(side)
+    plant = plant_file(npz)
+    write_sidecar(side, stamped(meta, npz, plant if plant.is_file() else None))
+    return side

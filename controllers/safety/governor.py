@@ -20,7 +20,10 @@ import math
 
 import numpy as np
 
+from collections.abc import Sequence
+
 from controllers.base import Controller, ControllerContext, Observation
+from controllers.batched import BatchPolicy, LoopedPolicy, batched_policy, copies
 from testbed.arm.projection import project_reference
 from testbed.arm.reference import JointTrajectory
 from testbed.arm.types import Array
@@ -78,4 +81,50 @@ class ReferenceGovernor(Controller):
 
     def diagnose(self, out: Array) -> None:
         """The inner controller's flags of the last step."""
+        self.inner.diagnose(out)
+
+    def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
+        """N governors in lockstep: the inner controller's batched policy, one projected
+        reference per run (looped copies when the inner controller has no batched form)."""
+        inner = batched_policy(self.inner, n, nthread=nthread)
+        if isinstance(inner, LoopedPolicy):
+            return LoopedPolicy([copies(self)() for _ in range(n)])
+        return BatchedGovernor(inner, self.margin, self.name)
+
+
+class BatchedGovernor(BatchPolicy):
+    """N reference governors: each run's reference projected at its believed obstacle.
+
+    Parameters
+    ----------
+    inner : BatchPolicy
+        The inner controllers' batched policy (it must take one reference per run, as
+        :class:`controllers.lti.batched.BatchedLTI` does).
+    margin : float
+        Projection margin m [m].
+    name : str
+        Controller name.
+
+    """
+
+    def __init__(self, inner: BatchPolicy, margin: float, name: str) -> None:
+        self.inner, self.margin, self.name = inner, margin, name
+        self.command_level = inner.command_level
+        self.diagnostics, self.safety_kind = inner.diagnostics, inner.safety_kind
+
+    def reset(self, contexts: Sequence[ControllerContext]) -> None:  # noqa: D102
+        projected = []
+        for ctx in contexts:
+            bar = ctx.barrier
+            traj = project_reference(ctx.reference, np.asarray(bar.centre, dtype=float),
+                                     bar.ring_radius, self.margin, ctx.dt)
+            projected.append(dataclasses.replace(ctx, reference=traj))
+        super().reset(projected)
+        self.inner.reset(projected)
+        self.cpu_s = self.inner.cpu_s
+
+    def step(self, k: int, meas: Array) -> Array:  # noqa: D102
+        return self.inner.step(k, meas)
+
+    def diagnose(self, out: Array) -> None:  # noqa: D102
         self.inner.diagnose(out)

@@ -13,7 +13,7 @@ _WHERE = {
     "pins": ("controller_pin", "make_pins"),
     "parts": ("atomic_write", "iter_parts", "quarantine", "read_part", "rows_to_table"),
     "manifest": ("Manifest", "load_manifest", "manifest_from_parts", "write_manifest"),
-    "store": ("open_manifest", "read_results", "write_chunk"),
+    "store": ("CampaignLock", "lock_holder", "open_manifest", "read_results", "write_chunk"),
     "resume": ("Plan", "prepare"),
     "worker": ("failure_row", "run_chunk", "run_one"),
     "pool": ("WorkerPool",),

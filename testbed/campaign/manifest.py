@@ -9,10 +9,12 @@ checksums are then those of the chunk files that pass their own digest.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 
 from testbed.campaign.parts import atomic_write, iter_parts, part_campaign, read_part
@@ -79,6 +81,40 @@ class Manifest:
         return cls(spec, pins, dict(sums))
 
 
+#: Key under which :func:`json_text` names the values it wrote as null (not finite).
+NONFINITE = "nonfinite"
+
+
+def json_text(data: dict[str, Any], *, indent: int | None = 2) -> str:
+    """JSON text of ``data`` that every reader parses: never ``NaN`` or ``Infinity``.
+
+    A number that is not finite is written as ``null``, and named under the top-level key
+    ``"nonfinite"`` with what it was: ``{"min_clearance_m": null, ..., "nonfinite":
+    {"min_clearance_m": "Infinity"}}`` (a nested key as its dotted path, a list item as
+    ``key[i]``). numpy scalars and arrays become plain numbers and lists.
+    """
+    flags: dict[str, str] = {}
+    clean = _finite(data, "", flags)
+    if flags:
+        clean = {**clean, NONFINITE: flags}
+    return json.dumps(clean, indent=indent, allow_nan=False) + "\n"
+
+
+def _finite(value: Any, where: str, flags: dict[str, str]) -> Any:
+    """``value`` with non-finite numbers replaced by None, each noted in ``flags``."""
+    if isinstance(value, np.ndarray | np.generic):
+        value = value.tolist()
+    if isinstance(value, dict):
+        return {k: _finite(v, f"{where}.{k}" if where else str(k), flags)
+                for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v, f"{where}[{i}]", flags) for i, v in enumerate(value)]
+    if isinstance(value, float) and not math.isfinite(value):
+        flags[where] = "NaN" if math.isnan(value) else ("Infinity" if value > 0 else "-Infinity")
+        return None
+    return value
+
+
 def load_manifest(out: Path) -> Manifest:
     """The manifest stored in ``out/campaign.json``.
 
@@ -119,7 +155,7 @@ def write_manifest(out: Path, manifest: Manifest | CampaignSpec) -> None:
         from testbed.campaign.pins import make_pins
 
         manifest = Manifest(manifest, make_pins(manifest.scenario, manifest.controllers))
-    text = json.dumps(manifest.to_dict(), indent=2) + "\n"
+    text = json.dumps(manifest.to_dict(), indent=2, allow_nan=False) + "\n"  # finite scenario
 
     def write(tmp: Path) -> None:
         tmp.write_text(text)

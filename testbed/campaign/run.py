@@ -18,7 +18,13 @@ from testbed.campaign.executors import DaskExecutor, LocalExecutor, available_cp
 from testbed.campaign.resume import Plan, prepare
 from testbed.campaign.signals import CampaignInterrupted, Interrupts, interrupts
 from testbed.campaign.spec import DEFAULT_CHUNK_SIZE, MANIFEST, CampaignSpec, Chunk
-from testbed.campaign.store import atomic_write, load_manifest, read_results, write_chunk
+from testbed.campaign.store import (
+    CampaignLock,
+    atomic_write,
+    load_manifest,
+    read_results,
+    write_chunk,
+)
 from testbed.campaign.worker import run_chunk
 
 __all__ = [
@@ -89,14 +95,26 @@ def run_campaign(
 
     Raises
     ------
+    CampaignError
+        If another process is writing ``out`` (its lock, ``campaign.lock``, names the holder),
+        and every refusal of :func:`testbed.campaign.resume.prepare`.
     CampaignInterrupted
         On SIGINT or SIGTERM (a ``KeyboardInterrupt``): every finished chunk is stored, the
         workers are gone, and ``resume=True`` continues from the stored chunks.
 
     """
+    out = Path(out)
+    with CampaignLock(out, warn):  # one writer: a second campaign into ``out`` is refused
+        return _run_locked(out, spec, resume, retry_failed, executor, progress, on_chunk, warn)
+
+
+def _run_locked(out: Path, spec: CampaignSpec | None, resume: bool, retry_failed: bool,
+                executor: LocalExecutor | DaskExecutor | None, progress: bool,
+                on_chunk: Callable[[Chunk, Path], None] | None,
+                warn: Callable[[str], None]) -> CampaignReport:
+    """:func:`run_campaign` with the directory's lock held."""
     from tqdm import tqdm
 
-    out = Path(out)
     plan = prepare(out, spec, resume=resume, retry_failed=retry_failed, warn=warn)
     spec = plan.manifest.spec
     total = spec.runs * len(spec.controllers)

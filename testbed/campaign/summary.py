@@ -10,6 +10,7 @@ denominator: "h<0 0/1000, failed 4/1000", never "0 % violations" over the 996 th
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -78,29 +79,88 @@ def controller_stats(rows: list[dict[str, Any]], runs: int) -> dict[str, Any]:
 def summarize(out: str | Path, warn: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Per-controller summary of a campaign, computed from its verified results files.
 
+    While a campaign writes ``out`` (its lock is held), this is a snapshot: the chunk files
+    stored so far, each verified against a manifest read after the files were listed (so it
+    holds their checksums); a file that still does not verify (written or replaced as it was
+    read) is left out and named under ``"in_flight"``, and nothing is written into ``out``.
+
     Parameters
     ----------
     out : str or Path
-        Campaign directory. A deleted ``campaign.json`` is rebuilt from the chunk files (and
-        written back when ``warn`` is given, which receives one line saying so).
+        Campaign directory (read-only is fine). A deleted ``campaign.json`` is rebuilt from the
+        chunk files (and written back, when ``warn`` is given and no campaign runs).
     warn : callable, optional
         Receives the warning of a rebuilt manifest.
 
     Returns
     -------
     dict
-        ``{"scenario", "runs", "controllers": {name: controller_stats(...)}}``.
+        ``{"scenario", "runs", "controllers": {name: controller_stats(...)}}``, plus
+        ``"running"`` (the writer: pid, host, started) and ``"in_flight"`` ({file: reason})
+        for a snapshot.
+
+    Raises
+    ------
+    ResultsFileError
+        On a damaged file when no campaign runs (the message names the recovery); while one
+        runs, only if the manifest itself cannot be read (then: summarize again when it ends).
 
     """
-    from testbed.campaign.store import open_manifest, read_results
+    from testbed.campaign.store import lock_holder, open_manifest, read_results
+    from testbed.errors import ResultsFileError
 
     out = Path(out)
-    manifest = open_manifest(out, warn)
-    rows = read_results(out, manifest).to_pylist()
+    holder = lock_holder(out)
+    in_flight: dict[str, str] = {}
+    if holder is None:
+        try:
+            manifest = open_manifest(out, warn)
+            rows = read_results(out, manifest).to_pylist()
+        except ResultsFileError:
+            holder = lock_holder(out)  # a campaign that started as we read: a snapshot
+            if holder is None:
+                raise
+    if holder is not None:
+        manifest, rows, in_flight = _snapshot(out, holder)
     spec = manifest.spec
-    return {"scenario": spec.scenario.name, "runs": spec.runs, "controllers": {
+    summary: dict[str, Any] = {"scenario": spec.scenario.name, "runs": spec.runs, "controllers": {
         name: controller_stats([r for r in rows if r.get("controller") == name], spec.runs)
         for name in spec.controllers}}
+    if holder is not None:
+        summary["running"] = holder
+        summary["in_flight"] = in_flight
+    return summary
+
+
+def _snapshot(out: Path, holder: dict[str, Any]) -> tuple[Any, list[dict[str, Any]],
+                                                          dict[str, str]]:
+    """The rows stored so far in a directory a campaign is writing, and the files left out."""
+    from testbed.campaign.store import describe_holder, iter_parts, open_manifest, verified_part
+    from testbed.errors import ResultsFileError
+
+    running = (f"a campaign is writing {out} ({describe_holder(holder)}): summarize again when "
+               "it ends")
+    bad: dict[str, str] = {}
+    for attempt in range(4):
+        parts = list(iter_parts(out))
+        try:  # read after the listing: a chunk's checksum enters the manifest before its file
+            manifest = open_manifest(out)
+        except ResultsFileError as exc:
+            raise ResultsFileError(f"{str(exc).split('; ')[0]}; {running}") from None
+        chunks = {c.name: c for c in manifest.chunks()}
+        tables, bad = [], {}
+        for part in parts:
+            try:
+                tables.append(verified_part(part, manifest, chunks))
+            except (ResultsFileError, OSError) as exc:  # replaced, or moved, as it was read
+                bad[part.name] = str(exc).split("; recover with")[0]
+        if not bad:
+            break
+        time.sleep(0.1 * (attempt + 1))
+    rows = [r for t in tables for r in t.to_pylist()]
+    order = {name: i for i, name in enumerate(manifest.spec.controllers)}
+    rows.sort(key=lambda r: (order.get(r.get("controller"), len(order)), r.get("run", 0)))
+    return manifest, rows, bad
 
 
 def _cell(stats: dict[str, Any], key: str, scale: float | None) -> str:
@@ -126,9 +186,20 @@ def format_summary(summary: dict[str, Any]) -> str:
     title = f"scenario {summary['scenario']}, {summary['runs']} runs per controller"
     notes = ["counts are k/N over every stored run; RMSE, clearance and CPU over the completed "
              "runs only (failed and diverged runs excluded)"]
+    running = summary.get("running")
+    after = " once the campaign has ended" if running is not None else ""
     if failed:
-        notes.append(f"failed runs {failed}: see their 'failure' column; re-run them with "
+        notes.append(f"failed runs {failed}: see their 'failure' column; re-run them{after} with "
                      f"`python -m testbed montecarlo --resume --retry-failed --out DIR`")
-    if missing:
+    if running is not None:
+        from testbed.campaign.store import describe_holder
+
+        title += (f" -- a snapshot: a campaign is running ({describe_holder(running)}); do not "
+                  "--resume it, summarize again when it ends")
+        for reason in summary.get("in_flight", {}).values():
+            notes.append(f"left out of this snapshot (being written as it was read): {reason}")
+        if missing:
+            notes.append(f"still running: {missing} runs not stored yet")
+    elif missing:
         notes.append(f"incomplete: {missing} runs missing; continue with --resume")
     return "\n".join([title, *lines, *notes])

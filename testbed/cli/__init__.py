@@ -3,23 +3,29 @@
 One module per subcommand, each with ``add_command(subparsers)`` and ``run_command(args)``
 (None for a command that is not its own). Errors the user can fix (unknown names, bad values,
 missing files) print one line on stderr and exit with status 2, without a traceback; so does a
-failed synthesis step of the robust toolkit. Ctrl-C prints one line and exits with status 130.
+failed synthesis step of the robust toolkit. Ctrl-C or SIGTERM prints one line and exits with
+status 130.
 The command line renders offscreen (:mod:`testbed.offscreen`, imported before MuJoCo).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from collections.abc import Sequence
+from types import FrameType
 
 import testbed.offscreen  # noqa: F401, I001  (before anything imports MuJoCo)
 from controllers.robust.errors import RobustError
+from testbed.campaign.signals import CampaignInterrupted
 from testbed.cli import (
     campaign,
     compare,
     falsify,
     frontier,
+    matched,
     regimes,
     reproduce,
     run,
@@ -30,8 +36,8 @@ from testbed.cli import (
 from testbed.errors import TestbedError
 
 #: The subcommand modules, in the order ``--help`` lists them.
-COMMANDS = (run, synthesize, compare, campaign, frontier, violation, sweep, falsify,
-            reproduce)
+COMMANDS = (run, synthesize, compare, campaign, frontier, violation, matched, sweep,
+            falsify, reproduce)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -44,9 +50,16 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM handler of every command: an interrupt like Ctrl-C (one line, status 130)."""
+    raise CampaignInterrupted(signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = parser().parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     try:
         regimes.montecarlo_gate(args)
         for module in COMMANDS:
@@ -56,12 +69,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (TestbedError, RobustError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (CampaignInterrupted)
+        what = f" ({exc})" if isinstance(exc, CampaignInterrupted) else ""
+        print(f"interrupted{what}", file=sys.stderr)
         return 130
     except OSError as exc:
         print(f"error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,31 @@ def positive_float(text: str) -> float:
     return value
 
 
+def probability(text: str) -> float:
+    """Argparse type: a probability strictly between 0 and 1 (a level, a confidence)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability in (0, 1), got {text!r}")
+    return value
+
+
+def margin_value(text: str) -> float:
+    """Argparse type of ``--margin``: the knobs' one rule (:func:`controllers.knobs.check_margin`).
+
+    The controller's own (h_act > 0) applies when it is built.
+    """
+    from controllers.knobs import parse_margin
+    from testbed.errors import ControllerError
+
+    try:
+        return parse_margin(text, "--margin")
+    except ControllerError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def parse_size(text: str) -> tuple[int, int]:
     """``WxH`` -> (W, H) [px]; both positive and even (H.264)."""
     parts = text.lower().split("x")

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -64,6 +63,9 @@ def add_command(subparsers: Any) -> None:
     sm = subparsers.add_parser("summarize", help="summary tables of a campaign's results")
     sm.add_argument("out", type=Path, help="campaign directory")
     sm.add_argument("--json", action="store_true", help="print the summary as JSON")
+    sm.add_argument("--out", dest="summary_out", type=Path, default=None, metavar="PATH",
+                    help="write summary.json here (a folder, or a .json file) instead of into "
+                    "the campaign directory (which may be read-only)")
 
 
 def run_command(args: argparse.Namespace) -> int | None:
@@ -100,7 +102,7 @@ def _scenario(args: argparse.Namespace, stored: Any = None) -> Any:
 
 def _spec(args: argparse.Namespace) -> Any:
     """The spec of the arguments (None on a resume that takes the stored one as it is)."""
-    from controllers.registry import controller_names, resolve_controller
+    from controllers.registry import check_knob, controller_names
     from testbed.campaign.spec import CampaignSpec
     from testbed.campaign.store import load_manifest
     from testbed.errors import CampaignError, ResultsFileError
@@ -130,7 +132,7 @@ def _spec(args: argparse.Namespace) -> Any:
     names = controller_names() if args.controllers == "all" else [
         n.strip() for n in args.controllers.split(",") if n.strip()]
     for name in names:
-        resolve_controller(name)  # unknown names fail here, before anything is written
+        check_knob(name)  # unknown names and bad NAME@M fail here, before anything is written
     return CampaignSpec(
         scenario=_with_duration(_scenario(args), args.duration),
         controllers=tuple(names), runs=args.runs, seed=args.seed or 0,
@@ -176,14 +178,29 @@ def _run(args: argparse.Namespace, spec: Any) -> Any:
 
 
 def _summarize(args: argparse.Namespace) -> int:
+    """Print the summary; write ``summary.json`` where it can go (never into a running campaign)."""
+    from testbed.campaign.manifest import json_text
     from testbed.campaign.store import atomic_write
 
     summary = summarize(args.out, warn=lambda message: print(message, file=sys.stderr))
-    text = json.dumps(summary, indent=2) + "\n"
+    text = json_text(summary)
 
     def write(tmp: Path) -> None:
         tmp.write_text(text)
 
-    atomic_write(args.out / "summary.json", write)
+    target = args.summary_out
+    if target is not None:
+        target = target if target.suffix == ".json" else target / "summary.json"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(target, write)
+    elif "running" in summary:
+        print(f"note: a campaign is writing {args.out}: summary.json not written there (a "
+              "snapshot is printed; --out PATH writes it elsewhere)", file=sys.stderr)
+    else:
+        try:
+            atomic_write(args.out / "summary.json", write)
+        except OSError as exc:  # a read-only copy of a campaign: print, do not fail
+            print(f"note: summary.json not written into {args.out} ({exc.strerror}); pass "
+                  "--out PATH to write it elsewhere", file=sys.stderr)
     print(text if args.json else format_summary(summary))
     return 0

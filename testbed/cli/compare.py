@@ -24,9 +24,9 @@ def add_command(subparsers: Any) -> None:
                      help="run and campaign seed (default 0)")
     cmp.add_argument("--out", type=Path, default=Path("out/compare"), help="output directory")
     cmp.add_argument("--workers", type=positive_int, default=None, help="process-pool size")
-    cmp.add_argument("--frontier", type=Path, default=None, metavar="DIR",
-                     help="a matched-safety sweep of the same scenario (DIR/frontier.json of "
-                     "`frontier`): the ledger then judges the claims at matched safety")
+    cmp.add_argument("--matched", type=Path, default=None, metavar="DIR",
+                     help="a matched-safety study of the same scenario (DIR/matched.json of "
+                     "`matched`): the ledger then judges the claims at matched safety")
     cmp.add_argument("--no-progress", action="store_true", help="no progress bar")
     force_option(cmp)
 
@@ -37,15 +37,15 @@ def run_command(args: argparse.Namespace) -> int | None:
         return None
     from testbed.study.compare.study import STUDY_CONTROLLERS, run_study
     from testbed.study.fmt import VERDICTS
-    from testbed.study.frontier.store import read_frontier
+    from testbed.study.frontier.matched.files import read
 
     scenario = resolve(args)
     names = STUDY_CONTROLLERS if args.controllers is None else tuple(
         n.strip() for n in args.controllers.split(",") if n.strip())
     names = tuple(gate(scenario, names, args.force))
-    frontier = None if args.frontier is None else read_frontier(args.frontier, scenario)
+    matched = None if args.matched is None else read(args.matched, scenario)
     result = run_study(scenario, names, args.out, runs=args.runs, seed=args.seed,
-                       workers=args.workers, progress=not args.no_progress, frontier=frontier)
+                       workers=args.workers, progress=not args.no_progress, matched=matched)
     verdicts = [e["verdict"] for e in result["ledger"]]
     print(f"scenario {scenario.name}: {len(verdicts)} claims, "
           + ", ".join(f"{v} {verdicts.count(v)}" for v in VERDICTS))

@@ -70,10 +70,12 @@ def _pair(text: str) -> tuple[float, float]:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from controllers.registry import check_knob
     from testbed.study.falsify.search import falsify
     from testbed.study.falsify.store import FALSIFY_MD, write_falsify
 
     check_arguments(args.budget, args.objective, args.optimizer)  # before any work
+    check_knob(args.controller)  # NAME@M by the knobs' one rule, before any work
     scenario = resolve_scenario(args.scenario, args.scenario_file, args.set)
     # the scenario's regime's own design, as ``run`` picks it (so the replay runs the same one)
     (controller,), _ = regime_gate(scenario, [args.controller])

@@ -44,18 +44,44 @@ def run_command(args: argparse.Namespace) -> int | None:
 
 
 def _grids(items: Sequence[str], names: Sequence[str]) -> dict[str, tuple[float, ...]]:
+    from controllers.knobs import parse_margin
+
     out = {}
     for item in items:
         key, sep, values = item.partition("=")
         try:
             if not sep or key not in ("h_act", "d_m", "m", *names):
                 raise ValueError
-            out[key] = tuple(float(v) for v in values.split(","))
-        except ValueError:
+            out[key] = tuple(parse_margin(v, f"--grid {key}") for v in values.split(","))
+        except ValueError as exc:  # a ControllerError is a ValueError: say which value
+            detail = f" ({exc})" if str(exc) else ""
             raise TestbedError(f"--grid needs KEY=M1,M2,... with KEY a knob (h_act, d_m, m) or "
                                f"one of the controllers ({', '.join(names)}) and values in "
-                               f"metres, got {item!r}") from None
+                               f"metres, got {item!r}{detail}") from None
     return out
+
+
+def check_grids(names: Sequence[str], grids: dict[str, tuple[float, ...]]) -> None:
+    """Every controller's grid values by its own knob's rule, before the sweep starts.
+
+    Raises
+    ------
+    ControllerError
+        For a controller without a knob, or a value its knob refuses (``h_act=0``).
+
+    """
+    from controllers.knobs import check_margin, knob_name
+    from controllers.registry import make_controller
+    from testbed.errors import ControllerError
+    from testbed.study.frontier.sweep import DEFAULT_GRIDS
+
+    for name in names:
+        knob = knob_name(make_controller(name))
+        if knob is None:
+            raise ControllerError(f"{name} has no safety knob; the frontier compares "
+                                  "safety-aware controllers only")
+        for value in grids.get(name, grids.get(knob, DEFAULT_GRIDS[knob])):
+            check_margin(value, knob, f"--grid for {name}")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -63,6 +89,7 @@ def _run(args: argparse.Namespace) -> int:
     names = available(FRONTIER_CONTROLLERS) if args.controllers is None else [
         n.strip() for n in args.controllers.split(",") if n.strip()]
     grids = _grids(args.grid, names)
+    check_grids(names, grids)  # every value by its controller's knob, before any run
 
     def progress(name: str, p: Any) -> None:
         if not args.no_progress:

@@ -6,12 +6,11 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import parse_size, positive_float, positive_int
+from testbed.cli.arguments import parse_size, positive_float, positive_int, probability
 from testbed.errors import ReproduceError
 from testbed.study.reproduce.pipeline import reproduce
 from testbed.study.reproduce.reproduction import (
     DEFAULT_FALSIFY_BUDGET,
-    DEFAULT_FRONTIER_RUNS,
     DEFAULT_RUNS,
     QUICK_DURATION_S,
     ReproduceConfig,
@@ -26,9 +25,15 @@ def add_command(subparsers: Any) -> None:
                    help="report directory (default report/)")
     p.add_argument("--runs", type=positive_int, default=DEFAULT_RUNS,
                    help=f"Monte Carlo runs per controller (default {DEFAULT_RUNS})")
-    p.add_argument("--frontier-runs", type=positive_int, default=DEFAULT_FRONTIER_RUNS,
-                   help=f"seeds per knob value of the matched-safety sweep (default "
-                   f"{DEFAULT_FRONTIER_RUNS}; docs/comparison.md holds the 1000-run sweep)")
+    p.add_argument("--level", type=probability, default=ReproduceConfig.level,
+                   help=f"violation level p* of matched safety (default "
+                   f"{ReproduceConfig.level:g})")
+    p.add_argument("--block-runs", type=positive_int, default=ReproduceConfig.block_runs,
+                   help=f"runs per block of the matched study's estimates (default "
+                   f"{ReproduceConfig.block_runs})")
+    p.add_argument("--tracking-runs", type=positive_int, default=ReproduceConfig.tracking_runs,
+                   help=f"full-length runs behind each matched RMSE (default "
+                   f"{ReproduceConfig.tracking_runs})")
     p.add_argument("--falsify-budget", type=positive_int, default=DEFAULT_FALSIFY_BUDGET,
                    help=f"simulations of each falsification search (default "
                    f"{DEFAULT_FALSIFY_BUDGET}; docs/falsification.md)")
@@ -59,7 +64,8 @@ def config_from_args(args: argparse.Namespace) -> ReproduceConfig:
     return ReproduceConfig(out=args.out, runs=args.runs, quick=args.quick, fps=args.fps,
                            size=args.size, seed=args.seed, controllers=names,
                            workers=args.workers, progress=not args.no_progress,
-                           frontier_runs=args.frontier_runs, falsify_budget=args.falsify_budget,
+                           level=args.level, block_runs=args.block_runs,
+                           tracking_runs=args.tracking_runs, falsify_budget=args.falsify_budget,
                            regimes_from=args.regimes_from)
 
 

@@ -1,16 +1,28 @@
-"""``list``, ``run`` and ``show``: what exists, one seeded run per controller, one scenario."""
+"""``list``, ``run``, ``show`` and ``stamp``: what exists, seeded runs, a scenario, stored designs.
+
+``stamp`` ties stored designs' sidecars to their data: a stored LTI design loads only when its
+sidecar's stamp matches its ``.npz``, its ``.plant.npz`` and its own content
+(:mod:`controllers.lti.sidecar`). Synthesis stamps what it writes; ``stamp`` is for a design
+written before stamps existed, by hand, or edited on purpose. Each design is loaded and checked
+before it is stamped, so an invalid one is never blessed. ``stamp --check`` only verifies: one
+line per design, exit status 1 if one would not load::
+
+    python -m testbed stamp controllers/synthesized/          # every design below a folder
+    python -m testbed stamp my/K.json                         # one design (or my/K.npz)
+    python -m testbed stamp --check controllers/synthesized/
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
+import re
 import sys
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import resolve, scenario_options, seed_int
+from testbed.cli.arguments import margin_value, resolve, scenario_options, seed_int
 from testbed.cli.regimes import force_option, gate
-from testbed.errors import TestbedError
+from testbed.errors import ControllerError, TestbedError
 
 
 def add_command(subparsers: Any) -> None:
@@ -24,7 +36,7 @@ def add_command(subparsers: Any) -> None:
         help="registered name, path to NAME.npz, a comma-separated list, or 'all'",
     )
     run.add_argument("--seed", type=seed_int, default=0, help="realization seed (default 0)")
-    run.add_argument("--margin", type=float, default=None, metavar="M",
+    run.add_argument("--margin", type=margin_value, default=None, metavar="M",
                      help="the controller's safety knob [m]: h_act of a safety signal, d_m of a "
                      "CBF filter or MPC (controllers/knobs.py)")
     run.add_argument("--out", type=Path, default=None, help="directory for metrics.json")
@@ -33,6 +45,12 @@ def add_command(subparsers: Any) -> None:
     show = subparsers.add_parser("show", help="print the fully resolved scenario")
     scenario_options(show)
     show.add_argument("--json", action="store_true", help="as JSON (Scenario.to_dict())")
+    st = subparsers.add_parser("stamp", help="record the sha256 of stored designs' files in "
+                               "their sidecars (or --check them)")
+    st.add_argument("paths", nargs="+", type=Path,
+                    help="NAME.json or NAME.npz of a design, or a folder (every design below it)")
+    st.add_argument("--check", action="store_true",
+                    help="only verify the stamps; exit 1 if a design would not load")
 
 
 def run_command(args: argparse.Namespace) -> int | None:
@@ -43,6 +61,8 @@ def run_command(args: argparse.Namespace) -> int | None:
         return _run(args)
     if args.command == "show":
         return _show(args)
+    if args.command == "stamp":
+        return _stamp(args)
     return None
 
 
@@ -69,27 +89,50 @@ def _with_knob(controller: Any, margin: float | None) -> Any:
     return controller if margin is None else with_margin(controller, margin)
 
 
+def folder_name(name: str) -> str:
+    """The folder of controller ``name``'s files under ``--out``: one plain name, never a path.
+
+    ``../mine/K.npz`` -> ``mine_K.npz``: separators and dots at the ends go, so no controller
+    name or path can place a file outside ``--out``.
+    """
+    flat = re.sub(r"[^A-Za-z0-9_.@+=-]+", "_", name).strip("._") or "controller"
+    return re.sub(r"\.{2,}", ".", flat)
+
+
+def _folders(names: list[str]) -> list[str]:
+    folders = [folder_name(n) for n in names]
+    if len(set(folders)) != len(folders):
+        raise TestbedError(f"controllers {names} would share a metrics folder under --out "
+                           f"({folders}); give them distinct names")
+    return folders
+
+
 def _run(args: argparse.Namespace) -> int:
     from controllers.registry import make_controller
+    from testbed.campaign.manifest import json_text
     from testbed.runner import simulate
     from testbed.study.fmt import metrics_table
 
     scenario = resolve(args)
-    names = gate(scenario, "all" if args.controller == "all" else args.controller.split(","),
-                 args.force)
+    given = [n.strip() for n in args.controller.split(",")]
+    if not any(given) or not all(given):
+        raise TestbedError(f"--controller needs one or more names separated by commas (or "
+                           f"'all'), got {args.controller!r}")
+    names = gate(scenario, "all" if args.controller == "all" else given, args.force)
     controllers = [_with_knob(make_controller(n.strip()), args.margin)
                    for n in names]  # fail before running anything
+    folders = _folders([n.strip() for n in names])
     if args.video is not None and len(controllers) != 1:
         raise TestbedError("--video needs exactly one controller")
     video_failed = False
     rows = []
-    for name, controller in zip(names, controllers, strict=True):
+    for folder, controller in zip(folders, controllers, strict=True):
         result = simulate(scenario, controller, args.seed)
         rows.append(result.metrics)
         if args.out is not None:  # the metrics are on disk before any video is attempted
-            out = args.out if len(controllers) == 1 else args.out / name.strip()
+            out = args.out if len(controllers) == 1 else args.out / folder
             out.mkdir(parents=True, exist_ok=True)
-            (out / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
+            (out / "metrics.json").write_text(json_text(result.metrics))
     if args.video is not None:
         from testbed.media.render import record_run
 
@@ -111,11 +154,47 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
+    from testbed.campaign.manifest import json_text
+
     scenario = resolve(args)
     if args.json:
-        print(json.dumps(scenario.to_dict(), indent=2))
+        print(json_text(scenario.to_dict()), end="")
         return 0
     for key, value in scenario.to_dict().items():
         print(f"{key}: {value}")
     print(f"obstacle centre (true): {scenario.obstacle_centre}")
     return 0
+
+
+def designs(path: Path) -> list[Path]:
+    """The sidecars ``path`` names: itself, or every ``NAME.json`` with a ``NAME.npz`` below it."""
+    if path.is_dir():
+        return sorted(p for p in path.rglob("*.json") if p.with_suffix(".npz").is_file())
+    if path.suffix not in (".json", ".npz"):
+        raise ControllerError(f"stamp takes NAME.json, NAME.npz or a folder, got {str(path)!r}")
+    side = path.with_suffix(".json")
+    if not side.is_file() or not side.with_suffix(".npz").is_file():
+        raise ControllerError(f"{side} with {side.with_suffix('.npz').name}: no such design")
+    return [side]
+
+
+def _stamp(args: argparse.Namespace) -> int:
+    from controllers.lti.spec import load_lti, stamp_sidecar
+
+    sides = [s for path in args.paths for s in designs(path)]
+    if not sides:
+        raise ControllerError(f"no stored design (NAME.json with NAME.npz) under "
+                              f"{', '.join(map(str, args.paths))}")
+    bad = 0
+    for side in sides:
+        if args.check:
+            try:
+                load_lti(side, plant=side.with_suffix(".plant.npz").exists())
+            except ControllerError as exc:
+                print(f"not ok: {exc}")
+                bad += 1
+            else:
+                print(f"ok: {side}")
+        else:
+            print(f"stamped: {stamp_sidecar(side)}")
+    return 1 if bad else 0

@@ -3,7 +3,8 @@
 Both levels' syntheses (:mod:`testbed.design.velocity`, :mod:`testbed.design.torque`) start
 from a :class:`DesignContext` and end in a :class:`Design`, written as ``NAME.npz`` +
 ``NAME.json`` (the controller, :class:`controllers.lti.spec.LTISpec`) and ``NAME.plant.npz``
-(what it was certified on: enough to recompute mu independently).
+(what it was certified on: enough to recompute mu independently); the sidecar's stamp holds the
+sha256 of both ``.npz`` files, so a plant is read only beside the controller it belongs to.
 """
 
 from __future__ import annotations
@@ -15,10 +16,11 @@ from typing import Any
 import control as ct
 import numpy as np
 
-from controllers.lti.spec import LTISpec
+from controllers.lti.spec import LTISpec, load_lti
 from controllers.robust.errors import SynthesisError
 from controllers.robust.structure.ucover import UcoverResult
 from testbed.design.plants import BarrierLinearization, GeneralizedPlant
+from testbed.errors import ControllerError
 from testbed.scenarios import Scenario
 
 
@@ -78,7 +80,7 @@ def save_design(design: Design, directory: str | Path) -> list[Path]:
     rows and the numbers of measurements and controls: enough to recompute mu independently.
     """
     directory = Path(directory)
-    npz, side = design.spec.save(directory / design.name)
+    directory.mkdir(parents=True, exist_ok=True)
     arrays: dict[str, Any] = {
         "omega": np.asarray(design.omega, dtype=float),
         "blk": np.asarray(design.generalized.blk, dtype=np.int64),
@@ -90,6 +92,9 @@ def save_design(design: Design, directory: str | Path) -> list[Path]:
             arrays[f"{prefix}_{key}"] = np.asarray(getattr(sys, key), dtype=float)
     plant = analysis_file(directory, design.name)
     np.savez(plant, **arrays)
+    # the plant first, then the controller and its sidecar, stamped with both files' sha256: a
+    # crash in between leaves a sidecar that refuses the new plant, never a silent mix
+    npz, side = design.spec.save(directory / design.name, plant=True)
     return [npz, side, plant]
 
 
@@ -98,6 +103,10 @@ def load_analysis(directory: str | Path, name: str) -> dict[str, Any]:
     path = analysis_file(Path(directory), name)
     if not path.is_file():
         raise SynthesisError(f"analysis model {str(path)!r} does not exist; run synthesize")
+    try:  # the stamp of NAME.json ties the plant to its controller: no swapped or edited file
+        load_lti(Path(directory) / f"{name}.npz", plant=True)
+    except ControllerError as exc:
+        raise SynthesisError(str(exc)) from None
     with np.load(path, allow_pickle=False) as data:
         out: dict[str, Any] = {
             "omega": data["omega"], "blk": data["blk"].tolist(),

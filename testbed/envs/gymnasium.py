@@ -196,7 +196,11 @@ class Arm3ObstacleEnv(gymnasium.Env[dict[str, Any], Array]):
         loop = self.loop
         if self._over or not loop.running:
             raise ControllerError("the episode has ended: call reset() first")
-        u = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "iuf":  # complex, bool, str, object: never cast silently
+            raise ControllerError(f"action must be 3 finite real numbers (joint1..3), got "
+                                  f"{action!r} (dtype {raw.dtype})")
+        u = raw.astype(np.float64)
         if u.shape != (3,) or not np.all(np.isfinite(u)):
             raise ControllerError(f"action must be 3 finite numbers (joint1..3), got {action!r}")
         with np.errstate(all="ignore"):  # as Lockstep.run: divergence is detected, not warned

@@ -8,6 +8,7 @@ Definitions (units in the key names):
   it, ``None`` (JSON null) if it is still outside the band at t1 (not settled).
 - ``min_h_m``: min_k h(q_k), barrier at the true obstacle; ``safety_violation`` = min h < 0.
   A run that logged no step has no value here (None), never "no violation" or "no collision".
+  ``min_h_t_s``: the time [s] of that minimum (the first, on a tie).
 - ``min_clearance_m``: min distance from the end-effector to the obstacle surface;
   ``collision`` = min clearance < 0 (the end-effector enters the obstacle).
 - ``tv_u``: total variation sum_k ||u_{k+1} - u_k||_2 of the command, the discrete form of
@@ -175,6 +176,7 @@ def compute_metrics(log: RunLog, scenario: Scenario, *, diverged: bool) -> dict[
         ),
         "settle_band_m": scenario.settle_band_m,
         "min_h_m": float(np.min(log.h)) if not empty else None,
+        "min_h_t_s": float(log.t[int(np.argmin(log.h))]) if not empty else None,
         "min_clearance_m": float(np.min(log.clearance)) if not empty else None,
         "collision": bool(np.min(log.clearance) < 0) if not empty else None,
         "safety_violation": bool(np.min(log.h) < 0) if not empty else None,

@@ -49,7 +49,7 @@ def reference_marker_positions(scenario: Scenario) -> Array:
 
 @functools.lru_cache(maxsize=32)
 def compile_scene(scenario: Scenario) -> mujoco.MjModel:
-    """Compile scene.xml with the obstacle and reference markers placed for ``scenario``.
+    """Compile scene.xml with the obstacle, reference markers and timestep of ``scenario``.
 
     The scene is edited as a ``mujoco.MjSpec`` (bodies, geoms and sites found by name) and
     compiled once; elements keep scene.xml's order as MuJoCo reads it (the included arm
@@ -73,6 +73,7 @@ def compile_scene(scenario: Scenario) -> mujoco.MjModel:
         radius + scenario.obstacle.safety_distance, 0.001]
     for i, pos in enumerate(reference_marker_positions(scenario)):
         _named(spec.site(f"ref_{i:02d}"), "reference marker site", f"ref_{i:02d}").pos = pos
+    spec.option.timestep = scenario.physics.timestep_s
     model = spec.compile()
     check_timing(model)
     return model

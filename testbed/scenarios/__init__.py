@@ -6,6 +6,7 @@ from testbed.scenarios.sections import (
     Actuation,
     Disturbance,
     ObstacleSpec,
+    Physics,
     SensorNoise,
     Uncertainty,
 )
@@ -16,6 +17,7 @@ __all__ = [
     "Actuation",
     "Disturbance",
     "ObstacleSpec",
+    "Physics",
     "Realization",
     "Scenario",
     "ScenarioRegistry",

@@ -24,6 +24,13 @@ With ``mass_scale`` alone the inertias keep the base's fixed factors (1 unless t
 ``fixed`` scenario); give both for a corner. A scenario changed by overrides is renamed
 ``BASE+custom`` unless ``name`` is set, so its results are never filed under the base's name.
 
+A ``--set`` key that the scenario would ignore is refused, naming the setting that would use it
+(:data:`USED_WHEN`): the mass and inertia factors act only in ``uncertainty.mode = "fixed"``
+(the short keys set that mode), ``uncertainty.spread`` only in ``"sampled"``, the
+disturbance's fields only when it is enabled, and ``obstacle.angle`` / ``intrusion_m`` only
+while no ``obstacle.position`` is set. (A TOML file may hold such keys: the falsifier's
+``worst.toml`` writes every field of a scenario.)
+
 A TOML scenario file holds the same keys, flat or as tables, plus ``base`` (the scenario they
 modify, default ``nominal``)::
 
@@ -122,6 +129,51 @@ SHORT_KEYS: dict[str, Setter] = {
     "noise.qdot": _scalar("noise", "qdot_std"),
     "duration": _duration,
 }
+
+
+#: Keys that act only under a setting: key -> (section, field, the values that use it, what to
+#: write to use it). ``--set`` checks them on the scenario after every override.
+USED_WHEN: dict[str, tuple[str, str, tuple[Any, ...], str]] = {
+    **{f"{pre}{f}": ("uncertainty", "mode", ("fixed",), "--set mass_scale=[...] or "
+                     "inertia_scale=[...] (they set mode fixed), or uncertainty.mode=fixed")
+       for f in ("mass_scale", "inertia_scale") for pre in ("", "uncertainty.")},
+    "uncertainty.spread": ("uncertainty", "mode", ("sampled",), "--set uncertainty.mode=sampled"),
+    **{f"disturbance.{f}": ("disturbance", "enabled", (True,), "--set disturbance.enabled=true")
+       for f in ("amplitude", "frequency", "phase", "start_s", "end_s")},
+    **{f"obstacle.{f}": ("obstacle", "position", (None,), "a scenario without obstacle.position "
+                         "(it places the obstacle itself)")
+       for f in ("angle", "intrusion_m")},
+}
+
+
+def check_used(scenario: Scenario, overrides: Mapping[str, Any], base: str) -> None:
+    """Refuse an override that ``scenario`` (``base`` with them applied) ignores.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key, the setting that makes it idle, the one that would use it, the fix.
+
+    """
+    data = scenario.to_dict()
+    for key in overrides:
+        if key not in USED_WHEN:
+            continue
+        section, field, values, fix = USED_WHEN[key]
+        now = data[section][field]
+        if now not in values:
+            used = " or ".join(f"{section}.{field} = {_show(v)}" for v in values)
+            raise ScenarioError(
+                f"--set {key} has no effect on {base!r}: its {section}.{field} is {_show(now)}, "
+                f"and only {used} uses it; use {fix}, or drop {key}")
+
+
+def _show(value: Any) -> str:
+    if value is None:
+        return "unset"
+    if isinstance(value, bool):
+        return str(value).lower()
+    return repr(list(value)) if isinstance(value, (list, tuple)) else repr(value)
 
 
 def field_keys(scenario: Scenario | None = None) -> list[str]:

@@ -6,7 +6,10 @@
   overrides on it, like a TOML file;
 - a ``.toml`` file is overrides on a base scenario (``base = "paper"``, default ``nominal``),
   with the keys of :mod:`testbed.scenarios.overrides`;
-- ``--set KEY=VALUE`` overrides come last.
+- ``--set KEY=VALUE`` overrides come last; one that the result ignores is refused
+  (:func:`testbed.scenarios.overrides.check_used`).
+
+A number that is not finite (``NaN``, ``Infinity``, ``1e999`` in a JSON file) is refused.
 
 A file that is missing, not UTF-8 or not valid JSON/TOML is refused with one line that names it.
 """
@@ -14,13 +17,14 @@ A file that is missing, not UTF-8 or not valid JSON/TOML is refused with one lin
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from testbed.errors import ScenarioError
-from testbed.scenarios.overrides import apply_overrides, parse_assignments
+from testbed.scenarios.overrides import apply_overrides, check_used, parse_assignments
 from testbed.scenarios.registry import SCENARIOS
 from testbed.scenarios.spec import Scenario
 
@@ -62,10 +66,21 @@ def _missing_fields(data: Mapping[str, Any], template: Mapping[str, Any],
     return out
 
 
+def _refuse_constant(text: str) -> Any:
+    raise ScenarioError(f"a scenario holds finite numbers only, got {text}")
+
+
+def _finite(value: float, text: str) -> float:
+    if not math.isfinite(value):
+        raise ScenarioError(f"a scenario holds finite numbers only, got {text} (= {value})")
+    return value
+
+
 def _load_json(path: Path) -> Scenario:
     """A whole scenario (every field, as ``show --json`` writes), or overrides on a ``base``."""
     try:
-        data = json.loads(_read_text(path))
+        data = json.loads(_read_text(path), parse_constant=_refuse_constant,
+                          parse_float=lambda text: _finite(float(text), text))
     except json.JSONDecodeError as exc:
         raise ScenarioError(f"scenario file {str(path)!r} is not valid JSON: {exc}") from None
     if not isinstance(data, dict):
@@ -149,4 +164,7 @@ def resolve_scenario(scenario: str | None = None, file: str | Path | None = None
         base = SCENARIOS.get(scenario)
     else:
         raise ScenarioError("give --scenario NAME or --scenario-file FILE")
-    return apply_overrides(base, parse_assignments(sets))
+    overrides = parse_assignments(sets)
+    out = apply_overrides(base, overrides)
+    check_used(out, overrides, base.name)  # every --set acts or is refused
+    return out

@@ -1,4 +1,4 @@
-"""The sections of a scenario: uncertainty, disturbance, actuation, sensor noise, obstacle.
+"""The sections of a scenario: uncertainty, disturbance, actuation, sensor noise, obstacle, physics.
 
 Each is a frozen, validating dataclass; :class:`testbed.scenarios.spec.Scenario` holds one of
 each (plus the reference path) and builds them from plain data by field name.
@@ -12,6 +12,7 @@ from typing import Any, Literal
 import numpy as np
 
 from testbed.arm.kinematics import OBSTACLE_RADIUS, SAFETY_DISTANCE
+from testbed.arm.model import CONTROL_PERIOD_S
 from testbed.arm.reference import CirclePath
 from testbed.arm.types import Array, CommandLevel
 from testbed.errors import ScenarioError
@@ -143,6 +144,39 @@ class Actuation:
                 or not np.isfinite(scale) or scale <= 0):
             raise ScenarioError(f"actuation.kv_scale must be a finite number > 0, got {scale!r}")
         object.__setattr__(self, "kv_scale", float(scale))
+
+
+@dataclass(frozen=True)
+class Physics:
+    """How finely MuJoCo integrates one control period.
+
+    Parameters
+    ----------
+    substeps : int
+        Physics steps per 1 ms control period (1 to 50): the timestep is
+        ``CONTROL_PERIOD_S / substeps`` [s], integrator ``implicitfast`` (``assets/arm3``).
+        The default 2 (0.5 ms) is the one the stored designs were identified at; the
+        measured effect of 1 (1 ms) is in ``docs/benchmarks.md``.
+
+    """
+
+    substeps: int = 2
+
+    def __post_init__(self) -> None:
+        value = self.substeps
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)  # a TOML or JSON writer's 2.0
+        if (isinstance(value, bool) or not isinstance(value, int | np.integer)
+                or not 1 <= value <= 50):
+            raise ScenarioError(
+                f"physics.substeps must be a whole number in [1, 50] (physics steps per 1 ms "
+                f"control period), got {value!r}")
+        object.__setattr__(self, "substeps", int(value))
+
+    @property
+    def timestep_s(self) -> float:
+        """The physics timestep [s]."""
+        return CONTROL_PERIOD_S / self.substeps
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from testbed.scenarios.sections import (
     Actuation,
     Disturbance,
     ObstacleSpec,
+    Physics,
     SensorNoise,
     Uncertainty,
 )
@@ -69,6 +70,7 @@ class Scenario:
     disturbance: Disturbance = field(default_factory=Disturbance)
     actuation: Actuation = field(default_factory=Actuation)
     noise: SensorNoise = field(default_factory=SensorNoise)
+    physics: Physics = field(default_factory=Physics)
     duration_s: float = 7.0
     settle_window_s: tuple[float, float] = (5.0, 7.0)
     settle_band_m: float = 0.003
@@ -147,6 +149,7 @@ _NESTED: dict[str, type] = {
     "disturbance": Disturbance,
     "actuation": Actuation,
     "noise": SensorNoise,
+    "physics": Physics,
 }
 
 

@@ -143,3 +143,18 @@ def test_safety_signals_match_the_scalar_form() -> None:
 
 def test_no_seeds_gives_no_results() -> None:
     assert run_batch(_scenario(), VelocityPD(), []) == []
+
+
+def test_the_reference_governor_batched_equals_single() -> None:
+    """``mu_proj``: one projected reference per run (its believed obstacle), in lockstep."""
+    from controllers.registry import make_controller
+    from controllers.safety.governor import BatchedGovernor
+    from testbed.runner.batched import batched_policy
+
+    scenario = shortened("paper", 2.2)  # through the obstacle arc: the projections differ
+    design = make_controller("mu_proj@0.02")
+    assert isinstance(batched_policy(design, 3), BatchedGovernor)
+    batched = run_batch(scenario, design, SEEDS[:3])
+    _compare(batched, [simulate(scenario, make_controller("mu_proj@0.02"), s)
+                       for s in SEEDS[:3]], exact=False)
+    assert len({round(r.metrics["min_h_m"], 9) for r in batched}) == 3

@@ -137,31 +137,49 @@ def _rmse_runs(rmse: float, spread: float = 0.002) -> list[float]:
 
 
 def _matched_row(name: str, knob: str, margin: float | None, rmse: float | None,
-                 min_h: tuple[float, ...] = (0.004, 0.002), success: float = 0.9
+                 min_h: tuple[float, ...] = (0.004, 0.002), failures: int = 0
                  ) -> dict[str, Any]:
-    """A matched-safety row (``frontier_dict``'s ``matched_zero``), 200 runs, no violation."""
-    ideal = {"margin_m": 0.0145, "rmse_m": 0.01291, "window_rmse_m": 0.027,
-             "violation_rate": 0.0, "min_h_q001_m": 0.0}
+    """A row of the matched study (``matched_study``): 200 tracking runs on the same seeds.
+
+    ``min_h`` is the per-run min h of the tracking runs [m]; ``failures`` of them are
+    replaced by a violating run (min h -1 mm) to set the success rate.
+    """
+    search = {"runs": 1800, "at_floor": False, "points": [],
+              "point": None if margin is None else {
+                  "margin_m": margin, "below": True, "decided": True, "blocks": 3, "note": "",
+                  "estimate": {"probability": 6e-4, "lower": 4e-4, "upper": 8e-4,
+                               "level": 0.95, "runs": 600, "violations": 300,
+                               "method": "importance", "shift": [3.0, 1.0],
+                               "effective_runs": 60.0, "scale": 1.0}}}
     if margin is None:
-        return {"controller": name, "knob": knob, "point": None, "ideal": ideal,
-                "ratio_to_ideal": None, "success_rate_vs_ideal": None}
-    point = {"margin_m": margin, "runs": 200, "failed": 0, "violated": 0, "rmse_m": rmse,
-             "window_rmse_m": None, "max_error_m": None, "min_h_q001_m": min(min_h),
-             "tv_u_window": None, "min_h_runs": list(min_h), "rmse_runs": _rmse_runs(rmse),
-             "violation_rate": 0.0}
-    return {"controller": name, "knob": knob, "point": point, "ideal": ideal,
-            "ratio_to_ideal": rmse / 0.01291, "success_rate_vs_ideal": success}
+        return {"controller": name, "role": "", "knob": knob, "margin_m": None,
+                "search": search, "tracking": None, "ratio_to_ideal": None}
+    runs = [*min_h, *([0.003] * (200 - len(min_h)))] if len(min_h) < 200 else list(min_h)
+    for i in range(failures):
+        runs[len(runs) - 1 - i] = -0.001
+    tracking = {"runs": 200, "rmse_m": rmse, "rmse_se_m": 1e-4, "window_rmse_m": None,
+                "window_rmse_se_m": None, "failed": 0, "violations": failures,
+                "min_h_after_window": 0, "rmse_runs": _rmse_runs(rmse), "min_h_runs": runs}
+    return {"controller": name, "role": "", "knob": knob, "margin_m": margin,
+            "search": search, "tracking": tracking, "ratio_to_ideal": rmse / 0.01291}
 
 
-#: The 200-run matched-safety sweep on `paper` (docs/comparison.md), mpc_task never safe.
+#: The matched study on `paper`, mpc_task never matched (numbers of the earlier 200-run table).
 MATCHED_ROWS = [
-    ("dsa_mu", "h_act", 0.03, 0.02159, 0.62), ("dsa_mu_task", "h_act", 0.02, 0.01411, 0.97),
-    ("mu_cbf", "d_m", 0.015, 0.02455, 0.20), ("mu_cbf_aw", "d_m", 0.015, 0.01831, 0.55),
-    ("mpc", "d_m", 0.015, 0.02047, 0.40), ("mpc_task", "d_m", None, None, 0.0),
-    ("mu_proj", "m", 0.015, 0.01311, 0.99), ("pd_repulsive", "h_act", 0.03, 0.01273, 0.99)]
+    ("dsa_mu", "h_act", 0.03, 0.02159, 0), ("dsa_mu_task", "h_act", 0.02, 0.01411, 6),
+    ("mu_cbf", "d_m", 0.015, 0.02455, 0), ("mu_cbf_aw", "d_m", 0.015, 0.01831, 0),
+    ("mpc", "d_m", 0.015, 0.02047, 0), ("mpc_task", "d_m", None, None, 0),
+    ("mu_proj", "m", 0.015, 0.01311, 2), ("pd_repulsive", "h_act", 0.03, 0.01273, 2)]
+IDEAL_ROW = {"controller": "ideal", "role": "", "knob": "m", "margin_m": 0.0165,
+             "exact_probability": 9.96e-4, "search": {"runs": 2800, "point": None},
+             "tracking": {"runs": 200, "rmse_m": 0.01291}, "ratio_to_ideal": 1.0}
 BASE["matched"] = {
-    "runs": 200, "ideal_smallest_safe_margin_m": 0.0145, "success_ratio_to_ideal": 1.5,
-    "matched_zero": [_matched_row(n, k, m, e, success=f) for n, k, m, e, f in MATCHED_ROWS]}
+    "scenario": {"name": "paper"}, "safety_window_s": 3.124, "tracking_runs": 200,
+    "seeds": {"blocks": [0, 1, 2], "search": 100, "tracking": 0}, "code": {"version": "0.1.0"},
+    "settings": {"p_star": 1e-3, "confidence": 0.95, "upper_m": 0.08, "block_runs": 200,
+                 "max_blocks": 3, "search_runs": 200, "resolution_m": 5e-4},
+    "rows": [IDEAL_ROW, *(_matched_row(n, k, m, e, failures=f)
+                          for n, k, m, e, f in MATCHED_ROWS)]}
 #: Noise-free obstacle-window commands: TV(u), largest step [rad/s], knob [m].
 SMOOTH = {"mu": (0.50, 0.010, None), "mu_cbf": (1.20, 0.080, 0.015),
           "mu_cbf_aw": (0.90, 0.060, 0.015), "dsa_mu": (0.60, 0.012, 0.03),
@@ -223,7 +241,7 @@ def rob(name: str, key: str, value: Any) -> tuple[tuple[str, ...], Any]:
 
 def test_the_real_comparison_gives_every_claim_a_verdict_and_no_fixed_sentence() -> None:
     ledger = build_ledger(BASE)
-    assert len(ledger) == 44 and {e["verdict"] for e in ledger} <= {H, NO, NC, TIE}
+    assert len(ledger) == 47 and {e["verdict"] for e in ledger} <= {H, NO, NC, TIE}
     text = " ".join(e["reason"] for e in ledger)
     for fixed in ("dominated by the safety detour", "3 cm inside", "3 mm band",
                   "stiff velocity servo", "bound holds", "linear part only", "READING",
@@ -631,11 +649,11 @@ def test_command_smoothness(changes, claim, verdict, reason) -> None:
 
 def _mz(name: str, value: Any) -> tuple[tuple[str, ...], Any]:
     """Replace controller ``name``'s matched-safety row."""
-    index = [row[0] for row in MATCHED_ROWS].index(name)
-    return ("matched", "matched_zero", index), value
+    index = [row[0] for row in MATCHED_ROWS].index(name) + 1  # after the ideal's
+    return ("matched", "rows", index), value
 
 
-IDEAL = "the belief-aware ideal with no violation: 12.91 mm at margin 14.50 mm"
+IDEAL = "the belief-aware ideal at P <= 0.001: 12.91 mm at margin 16.50 mm (exact P 9.96e-04)"
 RED = "DSA-mu reduces RMSE vs cascaded mu-CBF by 35.5 % ["
 
 
@@ -643,21 +661,21 @@ RED = "DSA-mu reduces RMSE vs cascaded mu-CBF by 35.5 % ["
     pytest.param([], RED + "dsa_mu_task", H,
                  "a reduction of at least 35.5 % (within the value tolerance): yes; " + IDEAL,
                  "42.5 % (dsa_mu_task 14.11 mm at h_act = 20.00 mm vs mu_cbf 24.55 mm at d_m = "
-                 "15.00 mm; zero violations in 200 runs each)", id="strongest vs paper cascade"),
+                 "15.00 mm; each at P(violation) <= 0.001)", id="strongest vs paper cascade"),
     pytest.param([], RED + "dsa_mu_task, the strongest DSA-mu, vs mu_cbf_aw", NO,
                  "a reduction of at least 35.5 % (within the value tolerance): no; " + IDEAL,
                  "22.9 % (dsa_mu_task 14.11 mm at h_act = 20.00 mm vs mu_cbf_aw 18.31 mm at d_m = "
-                 "15.00 mm; zero violations in 200 runs each)", id="strongest vs strongest"),
+                 "15.00 mm; each at P(violation) <= 0.001)", id="strongest vs strongest"),
     pytest.param([], RED + "dsa_mu, the paper's DSA-mu (our reading), vs mu_cbf_aw", NO,
                  "a reduction of at least 35.5 % (within the value tolerance): no; " + IDEAL,
                  "-17.9 % (dsa_mu 21.59 mm at h_act = 30.00 mm vs mu_cbf_aw 18.31 mm at d_m = "
-                 "15.00 mm; zero violations in 200 runs each)", id="paper reading loses"),
+                 "15.00 mm; each at P(violation) <= 0.001)", id="paper reading loses"),
     pytest.param([_mz("mu_cbf_aw", _matched_row("mu_cbf_aw", "d_m", None, None))],
                  RED + "dsa_mu_task, the strongest DSA-mu, vs mu_cbf_aw", NC,
-                 "mu_cbf_aw: no knob value of its grid had zero violations in 200 runs", "-",
+                 "mu_cbf_aw: no knob value up to 80.00 mm reached P(violation) <= 0.001", "-",
                  id="cascade never safe"),
     pytest.param([(("matched",), DELETE)], RED + "dsa_mu_task", NC,
-                 "dsa_mu_task, mu_cbf not in this study", "-", id="no sweep"),
+                 "dsa_mu_task, mu_cbf not in this study", "-", id="no study"),
 ])
 def test_rmse_reduction_at_matched_safety(changes, claim, verdict, reason, ours) -> None:
     assert check(changes, claim, verdict, reason)["ours"] == ours
@@ -665,57 +683,57 @@ def test_rmse_reduction_at_matched_safety(changes, claim, verdict, reason, ours)
 
 @pytest.mark.parametrize(("changes", "claim", "verdict", "reason", "ours"), [
     pytest.param([], "DSA-mu has the lowest RMSE of all controllers [dsa_mu_task", NO,
-                 "zero violations in 200 runs each; paired by seed at 95%; " + IDEAL,
+                 "each at P(violation) <= 0.001; paired by seed at 95%; " + IDEAL,
                  "dsa_mu_task 14.11 mm, rank 3 of 7; lowest: pd_repulsive 12.73 mm, mu_proj "
                  "13.11 mm, dsa_mu_task 14.11 mm", id="third"),
     pytest.param([_mz("pd_repulsive", _matched_row("pd_repulsive", "h_act", 0.03, 0.016)),
                   _mz("mu_proj", _matched_row("mu_proj", "m", 0.015, 0.015))],
                  "DSA-mu has the lowest RMSE of all controllers [dsa_mu_task", H,
-                 "zero violations in 200 runs each; paired by seed at 95%; " + IDEAL,
+                 "each at P(violation) <= 0.001; paired by seed at 95%; " + IDEAL,
                  "dsa_mu_task 14.11 mm, rank 1 of 7; lowest: dsa_mu_task 14.11 mm, mu_proj "
                  "15.00 mm, pd_repulsive 16.00 mm", id="first"),
     pytest.param([], "Table V: DSA-mu RMSE 0.0080 m [dsa_mu_task", NO, IDEAL,
-                 "dsa_mu_task 14.11 mm at h_act = 20.00 mm (zero violations in 200 runs each)",
+                 "dsa_mu_task 14.11 mm at h_act = 20.00 mm (each at P(violation) <= 0.001)",
                  id="table v value"),
     pytest.param([], "35.2 % lower RMSE than the best baseline [dsa_mu_task", NO,
-                 "baselines at zero violations: mpc, mu_cbf, mu_cbf_aw",
-                 "22.9 % vs mu_cbf_aw 18.31 mm at d_m = 15.00 mm (zero violations in 200 runs "
-                 "each)", id="best baseline"),
+                 "baselines matched: mpc, mu_cbf, mu_cbf_aw",
+                 "22.9 % vs mu_cbf_aw 18.31 mm at d_m = 15.00 mm (each at P(violation) <= "
+                 "0.001)", id="best baseline"),
     pytest.param([], "min clearance 8.0 cm [dsa_mu_task", NO,
                  "clearance = h + d_s, d_s = 5.0 cm here",
-                 "min +5.20 cm over 2 runs at h_act = 20.00 mm", id="clearance"),
+                 "min +4.90 cm over 200 runs at h_act = 20.00 mm", id="clearance"),
     pytest.param([], "success rate 98.9 %, the highest [dsa_mu_task", TIE,
-                 "value 97.0 % vs 98.9 %: holds; highest (mu_proj; exact intervals at 95%): "
-                 "tie; success: "
-                 "completed, min h >= 0, RMSE <= 1.5 x the ideal's on the same seed",
-                 "97.0 % of 200 runs; highest: mu_proj 99.0 %", id="success"),
+                 "value 97.0 % vs 98.9 %: holds; highest (dsa_mu; exact intervals at 95%): "
+                 "tie; success: completed with min h >= 0, each at P(violation) <= 0.001 (the "
+                 "1.5x-the-ideal RMSE rule is dropped: it does not separate designs at "
+                 "matched P)", "97.0 % of 200 runs; highest: dsa_mu 100.0 %", id="success"),
     pytest.param([], "a static repulsive law (pd_repulsive) tracks better", H,
                  "paired by seed at 95%: lower; " + IDEAL,
                  "pd_repulsive 12.73 mm at h_act = 30.00 mm vs dsa_mu 21.59 mm at h_act = 30.00 mm "
-                 "(zero violations in 200 runs each)", id="static law"),
+                 "(each at P(violation) <= 0.001)", id="static law"),
 ])
 def test_claims_at_matched_safety(changes, claim, verdict, reason, ours) -> None:
     assert check(changes, claim, verdict, reason)["ours"] == ours
 
 
-def _with_success(rates: dict[str, float]) -> list:
-    return [(("matched", "matched_zero", i, "success_rate_vs_ideal"), rates.get(row[0], row[4]))
-            for i, row in enumerate(MATCHED_ROWS)]
+def _with_failures(failures: dict[str, int]) -> list:
+    return [_mz(n, _matched_row(n, k, m, e, failures=failures.get(n, f)))
+            for n, k, m, e, f in MATCHED_ROWS if m is not None]
 
 
 def test_a_five_way_tie_at_the_top_is_a_tie_not_a_win() -> None:
-    """Five designs at 100 % of 200 runs: "the highest" is undecided (it held with >=)."""
-    top = {n: 1.0 for n in ("dsa_mu_task", "mu_cbf_aw", "mpc", "mu_proj", "pd_repulsive")}
-    e = entry(_with_success(top), "success rate 98.9 %, the highest [dsa_mu_task")
-    assert e["verdict"] == TIE and "highest (dsa_mu_task; exact intervals at 95%): tie" in (
-        e["reason"])
+    """Every design at 100 % of 200 runs: "the highest" is undecided (it held with >=)."""
+    top = {n: 0 for n, *_ in MATCHED_ROWS}
+    e = entry(_with_failures(top), "success rate 98.9 %, the highest [dsa_mu_task")
+    assert e["verdict"] == TIE and "exact intervals at 95%): tie" in e["reason"]
 
 
 def test_the_highest_success_rate_holds_only_outside_the_others_intervals() -> None:
-    clear = entry(_with_success({"dsa_mu_task": 0.99, "mu_proj": 0.80, "pd_repulsive": 0.80}),
+    others = {n: 40 for n, *_ in MATCHED_ROWS}
+    clear = entry(_with_failures({**others, "dsa_mu_task": 2}),
                   "success rate 98.9 %, the highest [dsa_mu_task")
     assert clear["verdict"] == H
-    beaten = entry(_with_success({"dsa_mu_task": 0.80, "mu_proj": 0.99}),
+    beaten = entry(_with_failures({**others, "dsa_mu_task": 40, "mu_proj": 0}),
                    "success rate 98.9 %, the highest [dsa_mu_task")
     assert beaten["verdict"] == NO
 
@@ -724,7 +742,7 @@ def test_an_rmse_inside_the_paired_noise_is_a_tie() -> None:
     """pd_repulsive 0.05 mm above dsa_mu_task, per-seed spread 2 mm: a tie, not a loss."""
     near = [_mz("pd_repulsive", _matched_row("pd_repulsive", "h_act", 0.03, 0.01416)),
             _mz("mu_proj", _matched_row("mu_proj", "m", 0.015, 0.016))]
-    e = entry([*near, (("matched", "matched_zero", 7, "point", "rmse_runs"),
+    e = entry([*near, (("matched", "rows", 8, "tracking", "rmse_runs"),
                        list(np.array(_rmse_runs(0.01416)) + 0.002 * np.cos(np.arange(200))))],
               "DSA-mu has the lowest RMSE of all controllers [dsa_mu_task")
     assert e["verdict"] == TIE and "tied with pd_repulsive" in e["reason"]

@@ -33,7 +33,7 @@ from testbed.study.reproduce.pipeline import QUICK_DURATION_S, Reproduction, rep
 
 ROOT = Path(__file__).resolve().parents[2]
 REFERENCE = ROOT / "docs" / "reference-report"
-FIGURES = ("frontier", "fig2_paths", "fig3_safe_set", "fig7_barrier", "fig8_mu_bounds",
+FIGURES = ("matched_safety", "fig2_paths", "fig3_safe_set", "fig7_barrier", "fig8_mu_bounds",
            "fig9_torque", "fig10_tracking_error", "mc_histograms")
 TABLES = ("matched", "ledger", "falsification", "regime_map", "table2", "table3", "table4",
           "table5", "table5_paper", "scenarios")
@@ -110,7 +110,7 @@ def test_every_figure_video_and_table_is_written(quick: Reproduction) -> None:
     for rel in ("comparison/comparison.md", "comparison/comparison.json",
                 "robustness/robustness.md", "robustness/robustness.json", "numbers.json",
                 "reproduce.json", "report.json", "formulation.md", "figures/metrics.json",
-                "frontier/frontier.md", "frontier/frontier.json",
+                "matched/matched.md", "matched/matched.json", "matched/matched.png",
                 "falsification/dsa_mu_task/worst.toml"):
         assert (out / rel).stat().st_size > 100, rel
     context = json.loads((out / "report.json").read_text())
@@ -124,15 +124,21 @@ def test_every_figure_video_and_table_is_written(quick: Reproduction) -> None:
     assert len(by_id["ledger"]["rows"]) == len(_comparison(quick)["ledger"])
     for key in ("stages_s", "versions", "machine"):
         assert context[key]
-    for stage in ("synthesis", "scenarios", "frontier", "comparison", "falsification", "regimes",
+    for stage in ("synthesis", "scenarios", "matched", "falsification", "theorems", "comparison",
+                  "regimes",
                   "analysis", "videos", "figures", "report", "total"):
         assert context["stages_s"][stage] >= 0.0
     for dep in ("mujoco", "numpy", "control", "matplotlib", "pillow"):
         assert context["versions"][dep] not in ("", "not installed"), dep
     assert "QUICK MODE" in page and "Scenario definition" in page
-    # The frontier figure and the matched-safety table open the report.
-    assert page.index('id="frontier"') < page.index('id="matched"') < page.index('id="ledger"')
-    assert any(e["source"] == "at matched safety" for e in _comparison(quick)["ledger"])
+    # The answer, the decisive table and its figure open the report.
+    assert page.index("The answer.") < page.index('id="matched"') < page.index(
+        'id="matched_safety"') < page.index('id="ledger"')
+    assert readme.index("**The answer.**") < readme.index("## Matched safety")
+    assert any(e["source"] == "at matched safety" and e["verdict"] != "not comparable"
+               for e in _comparison(quick)["ledger"])
+    theorems = [e for e in _comparison(quick)["ledger"] if e["claim"].startswith("Theorem")]
+    assert theorems and all(e["ours"] for e in theorems)
 
 
 def test_report_references_only_files_that_exist(quick: Reproduction) -> None:

@@ -41,10 +41,10 @@ def test_window_measures_agree_with_the_runner_and_show_the_filter(scenario) -> 
 
 
 def test_matched_knobs_are_used_and_recorded(scenario) -> None:
-    frontier = {"matched_zero": [
-        {"controller": "mu_cbf", "point": {"margin_m": 0.02}},
-        {"controller": "mpc", "point": None}]}
-    assert matched_margins(frontier) == {"mu_cbf": 0.02} and matched_margins(None) == {}
+    matched = {"rows": [{"controller": "ideal", "margin_m": 0.0165},
+                        {"controller": "mu_cbf", "margin_m": 0.02},
+                        {"controller": "mpc", "margin_m": None}]}
+    assert matched_margins(matched) == {"mu_cbf": 0.02} and matched_margins(None) == {}
     out = smoothness(shortened("paper", 2.0), ["mu_cbf"], {"mu_cbf": 0.02}, seed=1)
     row = out["rows"]["mu_cbf"]
     assert out["seed"] == 1 and row["margin_m"] == 0.02 and row["min_h_m"] > 0.0

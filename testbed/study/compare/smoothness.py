@@ -8,7 +8,8 @@ about the safety mechanism, so they are judged here on the scenario's *noise-fre
 (:func:`testbed.runner.metrics.obstacle_window`: the arc of the reference inside the ring,
 +- 0.3 s): TV(u) = sum ||u_{k+1} - u_k|| over consecutive steps in the window [rad/s], and the
 largest single step there [rad/s]. Each safety-aware controller runs at its matched knob value
-(the smallest with zero violations in the frontier) when one is given, else at its default.
+(the smallest with P(violation) <= p* in the matched study) when one is given, else at its
+default.
 """
 
 from __future__ import annotations
@@ -84,9 +85,9 @@ def smoothness(scenario: Scenario, names: Sequence[str],
     return {"scenario": quiet.name, "seed": seed, "rows": rows}
 
 
-def matched_margins(frontier: Mapping[str, Any] | None) -> dict[str, float]:
-    """Each controller's knob value at zero violations in a frontier's data (if any)."""
-    if frontier is None:
+def matched_margins(matched: Mapping[str, Any] | None) -> dict[str, float]:
+    """Each controller's matched knob value in the matched study's data (if any)."""
+    if matched is None:
         return {}
-    return {row["controller"]: row["point"]["margin_m"] for row in frontier["matched_zero"]
-            if row["point"] is not None}
+    return {row["controller"]: row["margin_m"] for row in matched["rows"]
+            if row["controller"] != "ideal" and row.get("margin_m") is not None}

@@ -156,8 +156,10 @@ def monte_carlo(scenario: Scenario, controllers: Sequence[str], runs: int, out: 
         read_results,
         run_campaign,
     )
+    from testbed.campaign.spec import throughput_chunk_size
 
-    spec = CampaignSpec(scenario=scenario, controllers=tuple(controllers), runs=runs, seed=seed)
+    spec = CampaignSpec(scenario=scenario, controllers=tuple(controllers), runs=runs, seed=seed,
+                        chunk_size=throughput_chunk_size(runs))
     run_campaign(out, spec, resume=(out / MANIFEST).exists(), executor=LocalExecutor(workers),
                  progress=progress, warn=lambda _msg: None)
     return read_results(out).to_pylist()
@@ -212,13 +214,17 @@ def _buildable(name: str) -> bool:
 def run_study(scenario: Scenario, controllers: Sequence[str], out: str | Path, *,
               runs: int = 100, seed: int = 0, timing_seeds: Sequence[int] = DEFAULT_TIMING_SEEDS,
               workers: int | None = None, progress: bool = False,
-              frontier: Mapping[str, Any] | None = None) -> dict[str, Any]:
+              matched: Mapping[str, Any] | None = None,
+              theorems: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Run the whole study, write ``out/comparison.json`` and ``out/comparison.md``.
 
-    ``frontier`` is the data of a matched-safety sweep on the same scenario
-    (:func:`testbed.study.frontier.store.frontier_dict`); the ledger's claims at matched safety
-    read it (without it they are "not comparable"), and the noise-free smoothness runs put each
-    design at its matched knob value (:mod:`testbed.study.compare.smoothness`).
+    ``matched`` is the data of the matched-safety study on the same scenario
+    (:func:`testbed.study.frontier.matched.study.matched_study`); the ledger's claims at
+    matched safety read it (without it they are "not comparable"), and the noise-free
+    smoothness runs put each design at its matched knob value
+    (:mod:`testbed.study.compare.smoothness`). ``theorems`` is the theorems' checks
+    (:func:`testbed.study.theorems.record.theorems_record`), which the ledger's theorem lines
+    read.
     """
     from controllers.registry import resolve_controller
     from testbed.study.ledger import build_ledger, render_markdown
@@ -244,7 +250,7 @@ def run_study(scenario: Scenario, controllers: Sequence[str], out: str | Path, *
                               safe_rmse, scenario.settle_band_m) for name in controllers}
     t3 = time.perf_counter()
     quiet = smoothness(scenario, [n for n in SMOOTHNESS_CONTROLLERS if _buildable(n)],
-                       matched_margins(frontier), seed=seed)
+                       matched_margins(matched), seed=seed)
     wall["smoothness_s"] = time.perf_counter() - t3
     wall["total_s"] = time.perf_counter() - t0
     result: dict[str, Any] = {
@@ -255,8 +261,10 @@ def run_study(scenario: Scenario, controllers: Sequence[str], out: str | Path, *
         "cpu_single_run": cpu, "table_v": table_v, "wall_s": wall,
         "smoothness": quiet,
     }
-    if frontier is not None:
-        result["matched"] = dict(frontier)
+    if matched is not None:
+        result["matched"] = dict(matched)
+    if theorems is not None:
+        result["theorems"] = dict(theorems)
     result["ledger"] = build_ledger(result)
     text = json.dumps(result, indent=1, default=functools.partial(jsonable, strict=True))
     (out / "comparison.json").write_text(text + "\n")

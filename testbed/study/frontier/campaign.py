@@ -38,9 +38,16 @@ def point_folder(out: str | Path, name: str, margin: float) -> Path:
 
 
 def point_rows(out: str | Path, scenario: Scenario, name: str, margin: float, runs: int,
-               seed: int, *, workers: int | None = None, progress: bool = False,
-               warn: Callable[[str], None] = print) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+               seed: int, *, workers: int | None = None, chunk_size: int | None = None,
+               threads: int | None = None, progress: bool = False,
+               warn: Callable[[str], None] = print
+               ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Run (or resume, or reuse) one point's campaign; its rows in seed order and provenance.
+
+    ``workers`` = 1 runs the chunks in this process, each batch on every CPU's physics
+    thread (no worker start-up: the right choice for many small campaigns); ``chunk_size``
+    defaults to the campaign's (:func:`testbed.campaign.spec.default_chunk_size`); ``threads``
+    is each batch's physics threads (default: the CPUs shared out among the workers).
 
     Raises
     ------
@@ -49,9 +56,10 @@ def point_rows(out: str | Path, scenario: Scenario, name: str, margin: float, ru
 
     """
     where = point_folder(out, name, margin)
-    spec = CampaignSpec(scenario, (point_name(name, margin),), runs, seed)
+    spec = CampaignSpec(scenario, (point_name(name, margin),), runs, seed,
+                        **({} if chunk_size is None else {"chunk_size": chunk_size}))
     run_campaign(where, spec, resume=(where / MANIFEST).exists(),
-                 executor=LocalExecutor(workers), progress=progress, warn=warn)
+                 executor=LocalExecutor(workers, threads), progress=progress, warn=warn)
     rows = read_results(where).to_pylist()
     pins = load_manifest(where).pins
     return rows, {"campaign": str(where), "code": pins.get("code"),

@@ -19,8 +19,12 @@ from the obstacle belief error, the input that decides them on ``paper``:
   the violating runs.
 - The proposal is found by the cross-entropy method on a separate seed set
   (:func:`cross_entropy_shift`): raise the elite level of min h step by step to 0, moving mu to
-  the weighted mean of the elite draws and c to their weighted spread (a mean shift alone
-  under-covers the failure region, which spans every direction of the obstacle arc).
+  the weighted mean of the elite draws. Its scale stays c = 1, a mean shift: the failure
+  region is a crescent along the obstacle arc, and a proposal narrowed to the elite spread
+  (c = 0.5, as the cross-entropy update of c gives) misses its arms. Measured on the ideal,
+  whose P is exact: c = 0.5 reads 1.9e-4 [1.5, 2.2]e-4 at 17.5 mm against the exact 4.92e-4,
+  a tight interval 2.6x too low; c = 1 reads 3.8e-4 [2.1, 5.6]e-4 (600 runs), and its
+  intervals hold the exact value from 1e-2 to 7e-5 (``tests/study/test_rare.py``).
 - For the belief-aware ideal the probability has a quadrature form
   (:func:`testbed.study.frontier.ideal.ideal_probability`):
   its violation is a function of z alone, monotone along each ray, so P is the mean over
@@ -51,8 +55,6 @@ CE_ELITE_FRACTION = 0.1
 #: Most cross-entropy iterations before giving up on reaching min h = 0.
 CE_MAX_ITER = 8
 
-#: Smallest proposal scale c the cross-entropy method may choose (weights stay bounded).
-MIN_SCALE = 0.3
 
 #: ``evaluate(scenario, seeds) -> min h per run [m]`` (NaN or -inf for a failed run).
 Evaluate = Callable[[Scenario, Sequence[int]], Array]
@@ -189,17 +191,17 @@ def importance_estimate(violated: Sequence[bool] | np.ndarray, seeds: Sequence[i
 def cross_entropy_shift(scenario: Scenario, evaluate: Evaluate, seeds: Sequence[int], *,
                         elite: float = CE_ELITE_FRACTION, max_iter: int = CE_MAX_ITER
                         ) -> tuple[tuple[float, float], float, list[dict[str, float]]]:
-    """The proposal (mu, c) of the belief draw, by the cross-entropy method.
+    """The proposal (mu, c = 1) of the belief draw, by the cross-entropy method.
 
-    Each iteration runs ``seeds`` on :func:`proposal` (mu, c), takes the elite runs (min h at
+    Each iteration runs ``seeds`` on :func:`proposal` (mu, 1), takes the elite runs (min h at
     or below the ``elite`` quantile, or below 0 once the quantile is negative) and moves mu to
-    their weighted mean draw y and c to their weighted spread about it. It stops after the
-    first iteration whose quantile reaches 0.
+    their weighted mean draw y. It stops after the first iteration whose quantile reaches 0.
+    The scale stays 1 (module docstring: a narrower proposal misses the failure crescent).
 
     Returns
     -------
     tuple
-        mu, c and one record per iteration (``shift_x``, ``shift_y``, ``scale``, ``level_m``:
+        mu, c (1) and one record per iteration (``shift_x``, ``shift_y``, ``scale``, ``level_m``:
         the elite quantile of min h [m]).
 
     Raises
@@ -220,8 +222,6 @@ def cross_entropy_shift(scenario: Scenario, evaluate: Evaluate, seeds: Sequence[
         w = _weights_at(z, mu, c)[pick]
         y = c * z[pick] + mu
         mu = (w[:, None] * y).sum(axis=0) / w.sum()
-        c = float(np.sqrt((w * np.sum((y - mu) ** 2, axis=1)).sum() / (2 * w.sum())))
-        c = min(max(c, MIN_SCALE), 1.0)
         if level <= 0.0:
             return (float(mu[0]), float(mu[1])), c, trace
     raise TestbedError(f"cross-entropy: min h's {elite:g} quantile is still "

@@ -26,7 +26,7 @@ writes ``comparison.md``; the paper's numbers are in
 
 from __future__ import annotations
 
-from testbed.study.ledger import matched, monte_carlo, safety, smoothness, tracking
+from testbed.study.ledger import matched, monte_carlo, safety, smoothness, theorems, tracking
 from testbed.study.ledger.judge import Claims, Comparison, Entry
 from testbed.study.ledger.markdown import render_markdown
 from testbed.study.paper import (
@@ -77,6 +77,9 @@ CLAIMS: tuple[Claims, ...] = (
     matched.static_law_matches,
     smoothness.smoother_than_cbf,
     smoothness.cbf_chatter,
+    theorems.margin_holds,
+    theorems.chattering_free,
+    theorems.error_within_bound,
 )
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from testbed.study.fmt import mm, robust_stability
 from testbed.study.fmt import number as _f
+from testbed.study.frontier.matched.tables import answer, decisive_table
 from testbed.study.ledger.judge import Comparison
 from testbed.study.paper import PAPER_TABLE_II, PAPER_TABLE_IV, PAPER_TABLE_V, VALUE_TOLERANCE
 
@@ -104,23 +105,10 @@ def _matched(r: Comparison) -> list[str]:
     """The matched-safety table the ``[at matched safety]`` claims read (if the study has it)."""
     data = r.get("matched")
     if data is None:
-        return ["## Matched safety", "", "Not in this comparison (run `frontier`, or "
-                "`compare --frontier DIR`): the claims at matched safety are not comparable.", ""]
-    lines = [f"## Matched safety: each design at its smallest knob value with zero violations "
-             f"in {data['runs']} runs", "",
-             "| controller | knob [mm] | RMSE [mm] | ratio to ideal | success vs ideal [%] |",
-             "|---|---|---|---|---|"]
-    for row in data["matched_zero"]:
-        p = row["point"]
-        if p is None:
-            lines.append(f"| {row['controller']} | none of its grid | | | |")
-            continue
-        lines.append(f"| {row['controller']} | {row['knob']} = {_f(p['margin_m'], 1e3)} "
-                     f"| {_f(p['rmse_m'], 1e3)} | {_f(row['ratio_to_ideal'])} "
-                     f"| {_f(row.get('success_rate_vs_ideal'), 100)} |")
-    margin = data["ideal_smallest_safe_margin_m"]
-    return lines + ["", f"Belief-aware ideal: smallest margin with no violation "
-                    f"{_f(margin, 1e3)} mm on the same seeds.", ""]
+        return ["## Matched safety", "", "Not in this comparison (run `matched`, or "
+                "`compare --matched DIR`): the claims at matched safety are not comparable.", ""]
+    return [f"## Matched safety at P(violation) <= {data['settings']['p_star']:g}", "",
+            answer(data), "", decisive_table(data), ""]
 
 
 def _ledger(r: Comparison) -> list[str]:

@@ -1,21 +1,24 @@
-"""Claims judged at matched safety: every design at the smallest knob value with no violation.
+"""Claims judged at matched safety: every design at its knob of P(violation) <= p*.
 
-Numbers come from ``r["matched"]``, the data of :func:`testbed.study.frontier.store.frontier_dict`
-(``python -m testbed frontier``): each safety-aware controller at the smallest value of its one
-safety knob with zero violations (min h < 0 at the true obstacle, or a failed run) over the
-same N seeds, its mean RMSE [m], and beside it the belief-aware ideal (the tracker of the
-reference projected onto {h_believed >= m}) at the smallest margin with no violation on those
-seeds. A design with no zero-violation knob value on its grid is named, never dropped.
+Numbers come from ``r["matched"]``, the data of the decisive study
+(:func:`testbed.study.frontier.matched.study.matched_study`, ``python -m testbed matched`` and the
+``matched`` stage of ``reproduce``): each safety-aware controller at the smallest value of its
+one safety knob whose violation probability (min h < 0 at the true obstacle, or a failed run)
+is at most p*, by importance sampling with its interval, and its tracking on the same
+full-length seeds as every other design; beside them the belief-aware ideal at its exact
+margin for p*. A design with no such knob value in the searched range is named, never dropped.
 
 The paper compares DSA-mu with cascades and MPC whose safety differs; here each claim is
 judged for both realizations of DSA-mu against both cascades, and every line says which:
 
 - ``dsa_mu``: the paper's DSA-mu as we read it (an ablation of the family);
-- ``dsa_mu_task``: the strongest DSA-mu (task-space W_p, certified);
+- ``dsa_mu_task``: the strongest DSA-mu (task-space W_p);
 - ``mu_cbf``: the paper's cascade; ``mu_cbf_aw``: the strongest cascade (anti-windup).
 
-Success is relative to the ideal on the same seed (``success_rate_vs_ideal``, rule in
-:data:`testbed.study.frontier.sweep.SUCCESS_RATIO_TO_IDEAL`), fixed before the sweep was read.
+Success is a tracking run completed with min h >= 0. The earlier rule "and RMSE within 1.5x
+the ideal's on the same seed" is dropped: at matched P nearly every run of every design
+meets it, so it does not separate designs; the RMSE ratio to the ideal does, and the decisive
+table states it.
 """
 
 from __future__ import annotations
@@ -36,22 +39,27 @@ BASELINES = ("mu_cbf", "mu_cbf_aw", "mpc", "mpc_task")
 SOURCE = "at matched safety"
 
 
-def _rows(r: Comparison) -> dict[str, Mapping[str, Any]]:
+def _data(r: Comparison) -> Mapping[str, Any]:
     data = r.get("matched")
     if data is None:
-        raise MissingInput("no matched-safety sweep in this comparison (`frontier`)")
-    return {row["controller"]: row for row in data["matched_zero"]}
+        raise MissingInput("no matched-safety study in this comparison (`matched`)")
+    return data
+
+
+def _rows(r: Comparison) -> dict[str, Mapping[str, Any]]:
+    return {row["controller"]: row for row in _data(r)["rows"] if row["controller"] != "ideal"}
 
 
 def _point(r: Comparison, name: str) -> Mapping[str, Any]:
-    """``name``'s matched point; a design without a zero-violation knob value is named."""
+    """``name``'s tracking at its matched knob; a design never matched is named."""
     row = _rows(r).get(name)
     if row is None:
-        raise MissingInput(f"{name} not in the matched-safety sweep")
-    if row["point"] is None or row["point"]["rmse_m"] is None:
-        raise MissingInput(f"{name}: no knob value of its grid had zero violations in "
-                           f"{r['matched']['runs']} runs")
-    return row["point"]
+        raise MissingInput(f"{name} not in the matched-safety study")
+    if row["margin_m"] is None or row["tracking"] is None or row["tracking"]["rmse_m"] is None:
+        s = _data(r)["settings"]
+        raise MissingInput(f"{name}: no knob value up to {fmt.mm(s['upper_m'])} reached "
+                           f"P(violation) <= {s['p_star']:g}")
+    return row["tracking"]
 
 
 def _rmse(r: Comparison, name: str) -> float:
@@ -60,24 +68,21 @@ def _rmse(r: Comparison, name: str) -> float:
 
 def _at(r: Comparison, name: str) -> str:
     """``"dsa_mu_task 14.1 mm at h_act = 20 mm"``."""
-    knob, margin = _rows(r)[name]["knob"], _point(r, name)["margin_m"]
-    return f"{name} {fmt.mm(_rmse(r, name))} at {knob} = {fmt.mm(margin)}"
+    row = _rows(r)[name]
+    _point(r, name)
+    return f"{name} {fmt.mm(_rmse(r, name))} at {row['knob']} = {fmt.mm(row['margin_m'])}"
 
 
 def _ideal(r: Comparison) -> str:
-    data = r["matched"]
-    rows = [row["ideal"] for row in data["matched_zero"]
-            if row["ideal"] is not None and row["point"] is not None
-            and row["point"]["violation_rate"] == 0]
-    margin = data["ideal_smallest_safe_margin_m"]
-    if not rows or margin is None:
-        return "no ideal margin without violations on these seeds"
-    return (f"the belief-aware ideal with no violation: {fmt.mm(rows[0]['rmse_m'])} at margin "
-            f"{fmt.mm(margin)}")
+    data = _data(r)
+    ideal = data["rows"][0]
+    return (f"the belief-aware ideal at P <= {data['settings']['p_star']:g}: "
+            f"{fmt.mm(ideal['tracking']['rmse_m'])} at margin {fmt.mm(ideal['margin_m'])} "
+            f"(exact P {ideal['exact_probability']:.2e})")
 
 
 def _over(r: Comparison) -> str:
-    return f"zero violations in {r['matched']['runs']} runs each"
+    return f"each at P(violation) <= {_data(r)['settings']['p_star']:g}"
 
 
 def _judge(r: Comparison, needs: tuple[str, ...], claim: str, paper: str,
@@ -96,14 +101,14 @@ def _each_dsa(r: Comparison, claim: str, paper: str,
 
 
 def _safe_rmses(r: Comparison, names: Iterable[str]) -> dict[str, float]:
-    """RMSE [m] of each of ``names`` swept with a zero-violation knob value (others left out)."""
+    """RMSE [m] of each of ``names`` matched at p* (designs never matched are left out)."""
     out = {}
     for name in names:
         if name in _rows(r):
             try:
                 out[name] = _rmse(r, name)
             except MissingInput:
-                continue  # a design that is never safe on its grid takes no rank
+                continue  # a design never matched takes no rank
     return out
 
 
@@ -117,7 +122,7 @@ def _reduction(a: float, b: float) -> float:
 
 
 def rmse_reduction(r: Comparison) -> list[Entry]:
-    """Value: each DSA-mu's RMSE [%] below each cascade's, both at zero violations."""
+    """Value: each DSA-mu's RMSE [%] below each cascade's, both matched at p*."""
     out = []
     for dsa, what in DSA_ROWS.items():
         for cascade, which in CASCADES.items():
@@ -134,14 +139,14 @@ def rmse_reduction(r: Comparison) -> list[Entry]:
 
 
 def lowest_rmse(r: Comparison) -> list[Entry]:
-    """Ordering: each DSA-mu has the lowest RMSE of every design at zero violations.
+    """Ordering: each DSA-mu has the lowest RMSE of every design matched at p*.
 
     Decided run by run (:func:`testbed.study.ledger.ordering.rmse_order`): it holds when
     DSA-mu is lower than every other design by the paired interval, and a design within the
     interval makes it a tie.
     """
     def measure(dsa: str) -> Measured:
-        ours = _rmse(r, dsa)  # a DSA-mu never safe on its grid: the named MissingInput
+        ours = _rmse(r, dsa)  # a DSA-mu never matched: the named MissingInput
         vals = _safe_rmses(r, _rows(r))
         ranked = sorted(vals, key=vals.__getitem__)
         rank = ranked.index(dsa) + 1
@@ -156,7 +161,7 @@ def lowest_rmse(r: Comparison) -> list[Entry]:
 
 
 def table_v_rmse(r: Comparison) -> list[Entry]:
-    """Value: each DSA-mu's mean RMSE [m] at zero violations against the paper's 8.0 mm."""
+    """Value: each DSA-mu's mean RMSE [m] matched at p* against the paper's 8.0 mm."""
     def measure(dsa: str) -> Measured:
         return (f"{_at(r, dsa)} ({_over(r)})", fmt.value_holds(_rmse(r, dsa), 0.0080),
                 _ideal(r))
@@ -169,11 +174,11 @@ def rmse_vs_best_baseline(r: Comparison) -> list[Entry]:
         base = _safe_rmses(r, BASELINES)
         if not base:
             raise MissingInput("no safety-aware baseline (" + ", ".join(BASELINES)
-                               + ") with zero violations in the sweep")
+                               + ") matched in the study")
         best = min(base, key=base.__getitem__)
         red = _reduction(_rmse(r, dsa), base[best])
         return (f"{red:.1f} % vs {_at(r, best)} ({_over(r)})", fmt.at_least_holds(red, 35.2),
-                "baselines at zero violations: " + ", ".join(sorted(base)))
+                "baselines matched: " + ", ".join(sorted(base)))
     return _each_dsa(r, "35.2 % lower RMSE than the best baseline", "35.2 %", measure)
 
 
@@ -184,36 +189,37 @@ def min_clearance(r: Comparison) -> list[Entry]:
     def measure(dsa: str) -> Measured:
         runs = [h for h in _point(r, dsa)["min_h_runs"] if h is not None]
         if not runs:
-            raise MissingInput(f"no per-run min h for {dsa} in the sweep")
+            raise MissingInput(f"no per-run min h for {dsa} in the study")
         low = min(runs) + d_s
         return (f"min {fmt.cm(low)} over {len(runs)} runs at {_rows(r)[dsa]['knob']} = "
-                f"{fmt.mm(_point(r, dsa)['margin_m'])}", fmt.value_holds(low, 0.080),
+                f"{fmt.mm(_rows(r)[dsa]['margin_m'])}", fmt.value_holds(low, 0.080),
                 f"clearance = h + d_s, d_s = {100 * d_s:.1f} cm here")
     return _each_dsa(r, "min clearance 8.0 cm", "8.0 cm", measure)
 
 
+def _successes(r: Comparison, name: str) -> tuple[int, int]:
+    """Tracking runs of ``name`` completed with min h >= 0, and its tracking runs."""
+    runs = _point(r, name)["min_h_runs"]
+    return sum(1 for h in runs if h is not None and h >= 0), len(runs)
+
+
 def success_rate(r: Comparison) -> list[Entry]:
-    """Value and ordering: each DSA-mu's success rate vs the ideal near 98.9 %, the highest."""
+    """Value and ordering: each DSA-mu's success rate near 98.9 %, the highest (intervals)."""
     def measure(dsa: str) -> Measured:
-        _point(r, dsa)
-        rates = {n: row["success_rate_vs_ideal"] for n, row in _rows(r).items()
-                 if row["point"] is not None and row.get("success_rate_vs_ideal") is not None}
-        if dsa not in rates:
-            raise MissingInput(f"no per-run RMSE for {dsa} in the sweep")
+        count = {n: _successes(r, n) for n in _safe_rmses(r, _rows(r))}
+        if dsa not in count:
+            _point(r, dsa)  # the named MissingInput
+        rates = {n: k / m for n, (k, m) in count.items()}
         best = max(rates, key=rates.__getitem__)
-        d = rates[dsa]
-        count = {n: (round(v * _point(r, n)["runs"]), int(_point(r, n)["runs"]))
-                 for n, v in rates.items()}
         outcomes = {n: ordering.rate_order(count[dsa], count[n]) for n in rates if n != dsa}
         verdict, reason = all_of([
-            (f"value {100 * d:.1f} % vs 98.9 %", fmt.value_holds(100 * d, 98.9)),
+            (f"value {100 * rates[dsa]:.1f} % vs 98.9 %", fmt.value_holds(100 * rates[dsa], 98.9)),
             (f"highest ({best}; exact intervals at {ordering.LEVEL:.0%})",
              ordering.best_of(outcomes, ordering.HIGHER))])
-        return (f"{100 * d:.1f} % of {_point(r, dsa)['runs']} runs; highest: {best} "
+        return (f"{100 * rates[dsa]:.1f} % of {count[dsa][1]} runs; highest: {best} "
                 f"{100 * rates[best]:.1f} %", verdict,
-                f"{reason}; success: completed, min h >= 0, RMSE <= "
-                f"{r['matched'].get('success_ratio_to_ideal', 1.5):g} x the ideal's on the "
-                "same seed")
+                f"{reason}; success: completed with min h >= 0, {_over(r)} (the 1.5x-the-ideal "
+                "RMSE rule is dropped: it does not separate designs at matched P)")
     return _each_dsa(r, "success rate 98.9 %, the highest", "98.9 %", measure)
 
 

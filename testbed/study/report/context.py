@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.study.fmt import jsonable
+from testbed.study.frontier.matched.tables import answer as matched_answer
 from testbed.study.report.layout import CONTEXT, FIGURE_TITLES, MANIFEST, NUMBERS, ROOT
 from testbed.study.report.render import render_report
 from testbed.study.report.tables import all_tables
@@ -121,7 +122,7 @@ def numbers(rep: Reproduction) -> dict[str, Any]:
                                              for d in rep.robustness.get("designs", [])]),
         "run_metrics": rep.run_metrics, "figures": figure_summary(rep.figures),
         "videos": rep.videos,
-        "frontier": {k: v for k, v in rep.frontier.items() if k != "provenance"},
+        "matched": {k: v for k, v in rep.matched.items() if k not in ("code", "run_id")},
         "falsification": [{"controller": r["controller"], "worst": r["worst"]["objective"]}
                           for r in rep.falsification],
     })
@@ -136,7 +137,8 @@ def _command(rep: Reproduction) -> str:
     """The command line that makes this report."""
     cfg = rep.config
     return ("python -m testbed reproduce --out " + str(cfg.out) + f" --runs {cfg.runs}"
-            f" --frontier-runs {cfg.frontier_runs} --falsify-budget {cfg.falsify_budget}"
+            f" --level {cfg.level:g} --block-runs {cfg.block_runs} --tracking-runs "
+            f"{cfg.tracking_runs} --falsify-budget {cfg.falsify_budget}"
             + (" --quick" if cfg.quick else "") + f" --seed {cfg.seed} --fps "
             f"{cfg.video_fps:g} --size {cfg.video_size[0]}x{cfg.video_size[1]}")
 
@@ -160,6 +162,7 @@ def build_context(rep: Reproduction, total_s: float) -> dict[str, Any]:
         "scenario_name": rep.scenario.name, "scenario": rep.scenario.to_dict(),
         "controllers": list(rep.controllers), "synthesized": rep.synthesized,
         "tables": all_tables(rep), "figures": figures, "videos": videos,
+        "answer": matched_answer(rep.matched) if rep.matched else "",
         "formulation": {"headings": re.findall(r"^#{2,3} (.+)$", text, flags=re.M),
                         "text": text},
         "versions": dependency_versions(), "machine": machine(),

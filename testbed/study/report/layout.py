@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from testbed.study.reproduce.reproduction import COMPARISON, FIGURES, FRONTIER, ROBUSTNESS
+from testbed.study.reproduce.reproduction import COMPARISON, FIGURES, MATCHED, ROBUSTNESS
 
 #: The repository (``pyproject.toml``, ``docs/formulation.md``).
 ROOT = Path(__file__).resolve().parents[3]
@@ -14,10 +14,10 @@ CONTEXT, NUMBERS, MANIFEST = "report.json", "numbers.json", "reproduce.json"
 EXPORTED = (CONTEXT, NUMBERS, MANIFEST, "formulation.md", f"{COMPARISON}/comparison.md",
             f"{COMPARISON}/comparison.json", f"{ROBUSTNESS}/robustness.md",
             f"{ROBUSTNESS}/robustness.json", f"{FIGURES}/metrics.json",
-            f"{FRONTIER}/frontier.md", f"{FRONTIER}/frontier.json")
+            f"{MATCHED}/matched.md", f"{MATCHED}/matched.json")
 #: Files the report links when present: (path relative to the report, label).
-LINKED = ((f"{FRONTIER}/frontier.md", "matched safety (Markdown)"),
-          (f"{FRONTIER}/frontier.json", "matched safety, every point (JSON)"),
+LINKED = ((f"{MATCHED}/matched.md", "matched safety: the answer, the table, the method"),
+          (f"{MATCHED}/matched.json", "matched safety: every knob value, proposal, campaign"),
           (f"{COMPARISON}/comparison.md", "comparison study (Markdown)"),
           (f"{COMPARISON}/comparison.json", "comparison study (JSON)"),
           (f"{ROBUSTNESS}/robustness.md", "robustness analysis (Markdown)"),
@@ -26,8 +26,8 @@ LINKED = ((f"{FRONTIER}/frontier.md", "matched safety (Markdown)"),
           (f"{FIGURES}/metrics.json", "metrics of the runs the figures show"),
           ("formulation.md", "formulation (copy of docs/formulation.md)"))
 FIGURE_TITLES: dict[str, str] = {
-    "frontier": "Matched safety: RMSE against the violation rate and against the 0.1 % quantile "
-                "of min h, one curve per design, beside the belief-aware ideal",
+    "matched_safety": "Matched safety: each design's RMSE against its violation probability (log "
+               "axis, intervals) at its matched knob, beside the belief-aware ideal",
     "fig2_paths": "Figs. 2, 4-6: end-effector paths in the workspace",
     "fig3_safe_set": "Fig. 3: the safe set h(p) >= 0 in the workspace",
     "fig7_barrier": "Fig. 7: barrier h(t) of every controller (h = 0 dashed)",

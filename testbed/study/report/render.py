@@ -34,7 +34,7 @@ font-size:.8em}.note{color:#555;font-size:.9em}.holds{color:#060}.nothold{color:
 _VERDICT_CLASS = {HOLDS: ' class="holds"', DOES_NOT_HOLD: ' class="nothold"', TIE: ' class="tie"'}
 Lines = tuple[list[str], list[str]]
 #: The figure that opens the report, right before the matched-safety table.
-LEAD_FIGURE = "frontier"
+LEAD_FIGURE = "matched_safety"
 
 
 def _e(text: Any) -> str:
@@ -75,6 +75,9 @@ def _intro(c: Mapping[str, Any], out: Path) -> Lines:
          f"<title>{_e(c['title'])}</title><style>{_CSS}</style></head><body>",
          f"<h1>{_e(c['title'])}</h1>"]
     m = [f"# {c['title']}", ""]
+    if c.get("answer"):
+        h.append(f'<p class="answer"><strong>The answer.</strong> {_e(c["answer"])}</p>')
+        m += [f"**The answer.** {c['answer']}", ""]
     notes = [f"Scenario {c['scenario_name']}, controllers {', '.join(c['controllers'])}; "
              f"Monte Carlo {c['runs']} runs per controller; generated {c['generated_utc']} UTC "
              f"by `{c['command']}`."]
@@ -94,12 +97,12 @@ def _intro(c: Mapping[str, Any], out: Path) -> Lines:
     return h, m
 
 
-def _tables(c: Mapping[str, Any]) -> Lines:
-    """The context's tables in :data:`TABLE_ORDER`, each with its title and note."""
+def _tables(c: Mapping[str, Any], ids: tuple[str, ...] = TABLE_ORDER) -> Lines:
+    """The context's tables of ``ids`` in that order, each with its title and note."""
     by_id = {t["id"]: t for t in c["tables"]}
     h: list[str] = []
     m: list[str] = []
-    for t in (by_id[tid] for tid in TABLE_ORDER if tid in by_id):
+    for t in (by_id[tid] for tid in ids if tid in by_id):
         h.append(f"<h2>{_e(t['title'])}</h2>")
         m += [f"## {t['title']}", ""]
         if t.get("note"):
@@ -113,7 +116,7 @@ def _tables(c: Mapping[str, Any]) -> Lines:
 def _figures(c: Mapping[str, Any], out: Path, lead: bool = False) -> Lines:
     """Every figure whose PNG is present (and a link to its SVG if that is).
 
-    ``lead``: only the frontier figure, which opens the report (the rest: every other one).
+    ``lead``: only the matched study's figure, which opens the report (the rest: every other one).
     """
     h, m = (["<h2>Figures</h2>"], ["## Figures", ""]) if not lead else ([], [])
     for f in c["figures"]:
@@ -196,7 +199,9 @@ def render_report(context: Mapping[str, Any], out: str | Path) -> None:
 
     """
     out = Path(out)
-    sections = (_intro(context, out), _figures(context, out, lead=True), _tables(context),
+    lead, rest = TABLE_ORDER[:1], TABLE_ORDER[1:]  # the decisive table, then its figure
+    sections = (_intro(context, out), _tables(context, lead), _figures(context, out, lead=True),
+                _tables(context, rest),
                 _figures(context, out),
                 _videos(context, out), _scenario_and_formulation(context, out),
                 _provenance(context))

@@ -13,6 +13,7 @@ from typing import Any
 from testbed.study.falsify.section import falsification_table
 from testbed.study.fmt import number as _f
 from testbed.study.fmt import robust_stability
+from testbed.study.frontier.matched import tables as matched_tables
 from testbed.study.paper import (
     PAPER_TABLE_II,
     PAPER_TABLE_III,
@@ -158,48 +159,22 @@ def _scenarios(rep: Reproduction) -> Table:
                                   if rep.config.quick else ""))
 
 
-#: What each row of the matched-safety table is (the strongest version, or an ablation).
-ROLES = {"mu_cbf": "the paper's cascade (ablation)", "dsa_mu": "the paper's DSA-mu, our reading "
-         "(ablation)", "mpc": "the paper's MPC baseline", "mu_cbf_aw": "strongest cascade: "
-         "model recovery anti-windup", "mu_cbf_bc": "cascade, back-calculation anti-windup "
-         "(ablation)", "dsa_mu_task": "strongest DSA-mu: task-space W_p, certified",
-         "mpc_task": "strongest MPC: task-space cost", "mu_proj": "reference governor + CBF "
-         "backstop", "pd_repulsive": "static repulsive law (control experiment)"}
-
-
 def _matched(rep: Reproduction) -> Table | None:
-    """Each design at its smallest knob with zero violations, beside the belief-aware ideal."""
-    data = rep.frontier
+    """Each design at its matched knob of P(violation) <= p*, beside the belief-aware ideal."""
+    data = rep.matched
     if not data:
         return None
     rows = []
-    for row in data["matched_zero"]:
-        p, name = row["point"], row["controller"]
-        if p is None:
-            rows.append([name, ROLES.get(name, ""), "none of its grid", "", "", "", "", ""])
-            continue
-        floor = " (grid's lowest)" if row.get("at_grid_floor") else ""
-        rows.append([name, ROLES.get(name, ""), f"{row['knob']} = {_f(p['margin_m'], 1e3)}{floor}",
-                     _f(p["rmse_m"], 1e3), _f(p["window_rmse_m"], 1e3),
-                     _f(p["max_error_m"], 1e3), _f(row["ratio_to_ideal"]),
-                     _f(row.get("success_rate_vs_ideal"), 100)])
-    margin = data["ideal_smallest_safe_margin_m"]
-    ideal = next((r["ideal"] for r in data["matched_zero"] if r["ideal"]), None)
-    return _table("matched", f"Matched safety: each design at its smallest knob value with zero "
-                  f"violations in {data['runs']} runs", ("controller", "role", "knob [mm]",
-                  "RMSE [mm]", "window RMSE [mm]", "max error [mm]", "ratio to ideal",
-                  "success vs ideal [%]"), rows,
-                  "The same campaign seeds for every design. Violation: min h < 0 at the true "
-                  "obstacle, or a failed run. Ideal: the tracker of the reference projected onto "
-                  "{h_believed >= m}; with no violation on these seeds it needs m = "
-                  f"{_f(margin, 1e3)} mm and has RMSE "
-                  f"{_f(ideal['rmse_m'] if ideal else None, 1e3)} mm. Success vs ideal: "
-                  f"completed, min h >= 0, RMSE <= {data.get('success_ratio_to_ideal', 1.5):g} x "
-                  "the ideal's on the same seed. Knob grid: "
-                  "testbed.study.frontier.sweep.PAPER_GRIDS, "
-                  "three values per design around its 1000-run result; a row at its grid's "
-                  "lowest value may be safe with less margin on fewer seeds, so its RMSE and ratio "
-                  "are upper bounds (docs/comparison.md holds the 1000-run table).")
+    for row in data["rows"]:
+        cells = matched_tables.cells(row)
+        rows.append([cells[k].strip("`") for k in matched_tables.KEYS])
+    s = data["settings"]
+    return _table("matched", f"Matched safety: each design at its smallest knob with "
+                  f"P(violation) <= {s['p_star']:g}", ("design", "what it is", "knob",
+                  "matched [mm]", f"P(violation) [{100 * s['confidence']:g} % interval]",
+                  "decided", "runs (search)", "RMSE [mm]", "window RMSE [mm]",
+                  "ratio to ideal"), rows, matched_tables.answer(data)
+                  + " Method, seeds and code: matched/matched.md.")
 
 
 def _regime_map(rep: Reproduction) -> Table | None:
@@ -235,7 +210,7 @@ def all_tables(rep: Reproduction) -> list[Table]:
     Returns
     -------
     list of dict
-        Tables ``matched`` (when the reproduction swept the frontier), ``ledger``, ``table2``,
+        Tables ``matched`` (when the reproduction ran the matched study), ``ledger``, ``table2``,
         ``table3``, ``table4``, ``regime_map`` (when a stored sweep is found), ``table5``,
         ``falsification`` (when it ran), ``table5_paper``,
         ``success_sensitivity``, ``scenarios``, in that order.

@@ -4,12 +4,13 @@ Stages, in order, each timed (``reproduce.json`` and the report list the wall ti
 
 1. ``synthesis``: only the designs whose files are missing from ``controllers/synthesized/``;
 2. ``scenarios``: every registered scenario, every controller of the study, one seeded run;
-3. ``frontier``: the matched-safety sweep on ``paper`` (``--frontier-runs`` seeds per knob
-   value; :mod:`testbed.study.reproduce.stages`), the table and figure the report leads with;
+3. ``matched``: every safety-aware design matched at P(violation) <= ``--level`` against the
+   belief-aware ideal (:mod:`testbed.study.reproduce.stages`): the answer, the decisive table
+   and the figure the report opens with;
 4. ``comparison``: :func:`testbed.study.compare.study.run_study` on ``paper`` (single runs,
 robustness,
    the Monte Carlo of ``--runs`` realizations; Tables II, IV, V and the claims ledger, judged
-   also at matched safety on the frontier's data);
+   also at matched safety on the matched study's data);
    ``falsification``: the worst case in the uncertainty box of each safety-aware design
    (:mod:`testbed.study.reproduce.stages`, ``--falsify-budget`` simulations each);
 5. ``analysis``: :func:`testbed.study.robustness.analyze` (Table III, Fig. 8);
@@ -49,7 +50,12 @@ from testbed.study.reproduce.reproduction import (
     ReproduceConfig,
     Reproduction,
 )
-from testbed.study.reproduce.stages import falsification_stage, frontier_stage, regime_map_stage
+from testbed.study.reproduce.stages import (
+    falsification_stage,
+    matched_stage,
+    regime_map_stage,
+    theorems_stage,
+)
 
 __all__ = ["DEFAULT_RUNS", "QUICK_DURATION_S", "ReproduceConfig", "Reproduction",
            "missing_designs", "quick_variant", "reproduce"]
@@ -119,7 +125,8 @@ def _comparison(rep: Reproduction) -> None:
     extra: dict[str, Any] = {} if timing is None else {"timing_seeds": timing}
     rep.comparison = run_study(rep.scenario, rep.controllers, out, runs=cfg.runs, seed=cfg.seed,
                                workers=cfg.workers, progress=cfg.progress,
-                               frontier=rep.frontier or None, **extra)
+                               matched=rep.matched or None, theorems=rep.theorems or None,
+                               **extra)
     for key, value in rep.comparison.get("wall_s", {}).items():
         if key != "total_s":
             rep.stages_s[f"comparison: {key.removesuffix('_s').replace('_', ' ')}"] = value
@@ -169,7 +176,7 @@ def _figures(rep: Reproduction, runs: dict[str, Any]) -> None:
 
     out = rep.config.out / FIGURES
     made = make_all_figures(runs, rep.robustness or None, rep.mc_rows or None, out)
-    rep.figures = {**rep.figures, **made}  # the frontier's (if any) stays first
+    rep.figures = {**rep.figures, **made}  # the matched study's (if any) stays first
     (out / "metrics.json").write_text(json.dumps(rep.run_metrics, indent=1) + "\n")
 
 
@@ -193,9 +200,10 @@ def reproduce(config: ReproduceConfig) -> Reproduction:
     start = time.perf_counter()
     _timed(st, "synthesis", lambda: _synthesis(rep), pr)
     _timed(st, "scenarios", lambda: _scenarios(rep), pr)
-    _timed(st, "frontier", lambda: frontier_stage(rep), pr)
-    _timed(st, "comparison", lambda: _comparison(rep), pr)
+    _timed(st, "matched", lambda: matched_stage(rep), pr)
     _timed(st, "falsification", lambda: falsification_stage(rep), pr)
+    _timed(st, "theorems", lambda: theorems_stage(rep), pr)
+    _timed(st, "comparison", lambda: _comparison(rep), pr)
     _timed(st, "regimes", lambda: regime_map_stage(rep, ROOT / "docs" / "regimes"), pr)
     _timed(st, "analysis", lambda: _analysis(rep), pr)
     runs = _timed(st, "videos", lambda: _videos(rep), pr)

@@ -13,17 +13,21 @@ from pathlib import Path
 from typing import Any
 
 from testbed.scenarios import Scenario
+from testbed.study.frontier.matched.records import P_STAR, SearchSettings
+from testbed.study.frontier.matched.study import TRACKING_RUNS
 
 #: Monte Carlo runs per controller of the default reproduction (the paper's Table V has 1000:
-#: ``--runs 1000``; the committed reference report states what it used). Chosen with
-#: :data:`DEFAULT_FRONTIER_RUNS` so that ``reproduce`` takes about 10 min on 2 cores.
+#: ``--runs 1000``; the committed reference report states what it used).
 DEFAULT_RUNS = 200
-#: Seeds per knob value of the default matched-safety sweep (``--frontier-runs``).
-DEFAULT_FRONTIER_RUNS = 50
 #: Simulations per design of the falsification stage (``--falsify-budget``).
 DEFAULT_FALSIFY_BUDGET = 60
-#: Seeds per knob value of the sweep in ``--quick`` mode (in memory, one knob value each).
-QUICK_FRONTIER_RUNS = 3
+#: The matched study in ``--quick`` mode: a smoke run of the strongest and the paper's DSA-mu
+#: and cascade (12-run blocks, one per value, a 5 mm grid), and its tracking runs.
+QUICK_DESIGNS = ("dsa_mu_task", "mu_cbf_aw", "dsa_mu", "mu_cbf")
+QUICK_SEARCH: dict[str, Any] = {"block_runs": 12, "search_runs": 12, "max_blocks": 1,
+                                 "min_hits": 1, "min_effective": 1.0, "resolution_m": 5e-3,
+                                 "step_m": 5e-3}
+QUICK_TRACKING_RUNS = 4
 #: Length of every scenario in ``--quick`` mode [s] (covers the obstacle arc, 1.54-2.46 s).
 QUICK_DURATION_S = 2.5
 #: Disturbance window in ``--quick`` mode [s], and the settling window after it.
@@ -34,7 +38,7 @@ DEFAULT_FPS, QUICK_FPS = 30.0, 10.0
 DEFAULT_SIZE, QUICK_SIZE = (640, 480), (160, 120)
 #: Subdirectories of the report.
 FIGURES, VIDEOS, COMPARISON, ROBUSTNESS = "figures", "videos", "comparison", "robustness"
-FRONTIER = "frontier"
+MATCHED = "matched"
 
 
 @dataclass(frozen=True)
@@ -61,9 +65,12 @@ class ReproduceConfig:
         Monte Carlo process-pool size.
     progress : bool
         Progress output on stderr.
-    frontier_runs : int
-        Seeds per knob value of the matched-safety sweep (``--quick``: at most
-        :data:`QUICK_FRONTIER_RUNS`).
+    level : float
+        The violation level p* of the matched study (``--level``).
+    block_runs : int
+        Runs per block of the matched study's estimates (``--block-runs``).
+    tracking_runs : int
+        Full-length runs behind each matched design's RMSE (``--tracking-runs``).
     falsify_budget : int
         Simulations of each falsification search (``testbed.study.reproduce.stages``).
     regimes_from : Path or None
@@ -81,7 +88,9 @@ class ReproduceConfig:
     controllers: tuple[str, ...] | None = None
     workers: int | None = None
     progress: bool = False
-    frontier_runs: int = DEFAULT_FRONTIER_RUNS
+    level: float = P_STAR
+    block_runs: int = SearchSettings.block_runs
+    tracking_runs: int = TRACKING_RUNS
     falsify_budget: int = DEFAULT_FALSIFY_BUDGET
     regimes_from: Path | None = None
 
@@ -134,9 +143,11 @@ class Reproduction:
     run_metrics : dict
         {controller: metrics of the recorded run the figures are drawn from}.
     figures : dict
-        {figure name: :class:`testbed.study.figures.FigureFiles`} (the frontier's first).
-    frontier : dict
-        The matched-safety sweep (:func:`testbed.study.frontier.store.frontier_dict`).
+        {figure name: :class:`testbed.study.figures.FigureFiles`} (the matched study's first).
+    matched : dict
+        The matched study (:func:`testbed.study.frontier.matched.study.matched_study`).
+    theorems : dict
+        The theorems' checks (:func:`testbed.study.theorems.record.theorems_record`).
     falsification : list of dict
         One ``falsify.json`` per searched design (:mod:`testbed.study.reproduce.stages`).
     regime_map : dict
@@ -157,6 +168,7 @@ class Reproduction:
     videos: dict[str, dict[str, Any]] = field(default_factory=dict)
     run_metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
     figures: dict[str, Any] = field(default_factory=dict)
-    frontier: dict[str, Any] = field(default_factory=dict)
+    matched: dict[str, Any] = field(default_factory=dict)
+    theorems: dict[str, Any] = field(default_factory=dict)
     falsification: list[dict[str, Any]] = field(default_factory=list)
     regime_map: dict[str, Any] = field(default_factory=dict)

@@ -1,12 +1,13 @@
-"""The stages of ``reproduce`` beside the comparison: the sweep, the searches, the regime map.
+"""The stages of ``reproduce`` beside the comparison: matched safety, the searches, the map.
 
-``frontier``: the matched-safety sweep the report leads with. Every safety-aware design of the
-study (:data:`testbed.study.frontier.sweep.FRONTIER_CONTROLLERS` that can be built, or those among
-``--controllers``) is swept over its knob values of :data:`testbed.study.frontier.sweep.PAPER_GRIDS`
-on ``--frontier-runs`` campaign seeds, each point a stored campaign under
-``OUT/frontier/points/`` (a rerun into the same report resumes and reuses them). ``--quick``: in
-memory, at most :data:`~testbed.study.reproduce.reproduction.QUICK_FRONTIER_RUNS` seeds, one knob
-value per design (the middle of its grid).
+``matched``: the decisive study the report leads with
+(:func:`testbed.study.frontier.matched.study.matched_study`). Every design of
+:data:`testbed.study.frontier.matched.study.MATCHED_DESIGNS` that can be built (or those among
+``--controllers``) is matched at P(violation) <= ``--level`` by the sequential search, its
+tracking measured on ``--tracking-runs`` full-length seeds, beside the belief-aware ideal;
+every point is a stored campaign under ``OUT/matched/campaigns/`` (a rerun into the same
+report resumes and reuses them). ``--quick``: the same study at smoke size, four designs
+(:data:`~testbed.study.reproduce.reproduction.QUICK_SEARCH`, ``QUICK_DESIGNS``).
 
 ``falsification``: for every design of the study among :data:`FALSIFIED` the stage runs
 :func:`testbed.study.falsify.search.falsify` on ``paper`` (CMA-ES over the uncertainty box,
@@ -24,18 +25,23 @@ four regimes takes longer than the whole reproduction); the report names its sou
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from testbed.errors import ReproduceError
 from testbed.study.falsify.search import falsify
 from testbed.study.falsify.store import write_falsify
-from testbed.study.frontier.figure import figure
-from testbed.study.frontier.store import write_frontier
-from testbed.study.frontier.sweep import FRONTIER_CONTROLLERS, PAPER_GRIDS, available, run_frontier
+from testbed.study.frontier.matched.figure import figure as matched_figure
+from testbed.study.frontier.matched.files import write as write_matched
+from testbed.study.frontier.matched.records import SearchSettings
+from testbed.study.frontier.matched.study import MATCHED_DESIGNS, matched_study
+from testbed.study.frontier.sweep import available
 from testbed.study.reproduce.reproduction import (
     FIGURES,
-    FRONTIER,
-    QUICK_FRONTIER_RUNS,
+    MATCHED,
+    QUICK_DESIGNS,
+    QUICK_SEARCH,
+    QUICK_TRACKING_RUNS,
     Reproduction,
 )
 
@@ -90,21 +96,66 @@ def regime_map_stage(rep: Reproduction, default: Path) -> None:
     rep.regime_map = {"source": str(path), "entries": entries}
 
 
-def frontier_stage(rep: Reproduction) -> None:
-    """Sweep, write ``OUT/frontier/`` and keep the data and the figure in ``rep``."""
+def matched_stage(rep: Reproduction) -> None:
+    """Match every design, write ``OUT/matched/`` and keep the data and the figure in ``rep``."""
     cfg = rep.config
-    names = available([n for n in FRONTIER_CONTROLLERS
+    names = available([n for n in (QUICK_DESIGNS if cfg.quick else MATCHED_DESIGNS)
                        if not cfg.controllers or n in cfg.controllers])
     if not names:
         return
-    if cfg.quick:
-        grids = {n: (g[len(g) // 2],) for n, g in PAPER_GRIDS.items()}
-        frontier = run_frontier(rep.scenario, names, min(cfg.frontier_runs, QUICK_FRONTIER_RUNS),
-                                seed=cfg.seed, grids=grids)
-    else:
-        frontier = run_frontier(rep.scenario, names, cfg.frontier_runs, seed=cfg.seed,
-                                grids=PAPER_GRIDS, out=cfg.out / FRONTIER, workers=cfg.workers,
-                                progress=cfg.progress)
-    rep.frontier, _ = write_frontier(frontier, cfg.out / FRONTIER)
-    rep.figures = {"frontier": figure(rep.frontier, cfg.out / FIGURES / "frontier.png"),
+    quick = QUICK_SEARCH if cfg.quick else {}
+    settings = SearchSettings(p_star=cfg.level, seed=cfg.seed,
+                              **{"block_runs": cfg.block_runs, **quick})
+    tracking = min(cfg.tracking_runs, QUICK_TRACKING_RUNS) if cfg.quick else cfg.tracking_runs
+    progress = (lambda name: print(f"[reproduce] matching {name}", file=sys.stderr,
+                                   flush=True)) if cfg.progress else None
+    data = matched_study(cfg.out / MATCHED / "campaigns", rep.scenario, names,
+                         settings=settings, tracking_runs=tracking, progress=progress,
+                         warn=lambda message: print(message, file=sys.stderr))
+    paths = write_matched(data, cfg.out / MATCHED)
+    rep.matched = json.loads(paths["matched.json"].read_text())
+    rep.figures = {"matched_safety": matched_figure(rep.matched,
+                                                    cfg.out / FIGURES / "matched_safety.png"),
                    **rep.figures}
+
+
+def theorems_stage(rep: Reproduction) -> None:
+    """The paper's guarantees in physics, into ``rep.theorems`` (the ledger's theorem lines).
+
+    - Theorem 1: each DSA-mu design of the matched study at its matched knob: the practical
+      margin beside the tracking runs' min h, the search's estimate of P(min h < 0) there, and
+      the falsifier's worst (``falsification`` stage; at the registry knob, outside the box:
+      it searches the belief error);
+    - Theorem 2: the noise-free obstacle-window chattering of every matched design, the
+      cascades included, at its matched knob;
+    - Corollary 1: the L1 bound on the error beside the response to the disturbance alone.
+    """
+    from testbed.study.theorems.margin import theorem1_margin
+    from testbed.study.theorems.reading import DSA_DESIGNS
+    from testbed.study.theorems.record import (
+        falsifier_worst,
+        margin_row,
+        theorems_record,
+        tracking_row,
+    )
+    from testbed.study.theorems.runs import chattering_runs, disturbance_response
+    from testbed.study.theorems.tracking_bound import tracking_bound
+
+    rows = {r["controller"]: r for r in (rep.matched or {}).get("rows", [])}
+    dsa = [n for n in rows if n in DSA_DESIGNS and rows[n].get("margin_m") is not None]
+    margins, tracking = [], []
+    for name in dsa:
+        row = rows[name]
+        point = row["search"].get("point") or {}
+        worst = falsifier_worst(rep.falsification, name)
+        margins.append(margin_row(
+            theorem1_margin(name, rep.scenario, activation_m=row["margin_m"]),
+            f"{rep.scenario.name}, matched knob", min_h=row["tracking"]["min_h_runs"],
+            estimate=point.get("estimate"), falsified_inside_m=worst["inside_m"],
+            falsified_outside_m=worst["outside_m"]))
+        tracking.append(tracking_row(tracking_bound(name, rep.scenario),
+                                     disturbance_response(rep.scenario, name)))
+    knobs = {n: r.get("margin_m") for n, r in rows.items() if n != "ideal"}
+    chatter = chattering_runs(rep.scenario, list(knobs), margins=knobs,
+                              seed=rep.config.seed) if knobs else None
+    rep.theorems = theorems_record(margins, chatter, tracking)
