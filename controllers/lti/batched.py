@@ -76,8 +76,11 @@ class BatchedLTI(BatchPolicy):
         self._flip = 0
 
     def _reference_rows(self, contexts: Sequence[ControllerContext]) -> Array:
-        """The stacked reference rows: (T, size) when the runs share one reference, else
-        (T, N, size), one per run (a reference governor's projected references)."""
+        """The stacked reference rows, (T, size) or (T, N, size).
+
+        One set when the runs share one reference, else one per run (a reference governor's
+        projected references).
+        """
         first = contexts[0].reference
         self._template.reset(contexts[0])
         if all(ctx.reference is first for ctx in contexts):

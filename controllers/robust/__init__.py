@@ -5,6 +5,7 @@ it imports nothing of the rest of the project (``tests/controllers/robust/test_s
 """
 
 from controllers.robust.errors import RobustControlError, RobustError, SynthesisError
+from controllers.robust.mu.constant import ConstantDBound, constant_d_bound
 from controllers.robust.mu.mussv import MuBounds, mussv
 from controllers.robust.statespace.freqresp import default_grid, freqresp_batch
 from controllers.robust.statespace.hygiene import (
@@ -22,6 +23,7 @@ from controllers.robust.synthesis.musyn import MusynIteration, MusynResult, musy
 __all__ = [
     "Block",
     "BlockStructure",
+    "ConstantDBound",
     "HinfAttempt",
     "HinfResult",
     "MuBounds",
@@ -32,6 +34,7 @@ __all__ = [
     "SynthesisError",
     "balance_minimize",
     "balred",
+    "constant_d_bound",
     "default_grid",
     "dgk",
     "freqresp_batch",

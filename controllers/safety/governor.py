@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
-
-from collections.abc import Sequence
 
 from controllers.base import Controller, ControllerContext, Observation
 from controllers.batched import BatchPolicy, LoopedPolicy, batched_policy, copies
@@ -84,8 +83,11 @@ class ReferenceGovernor(Controller):
         self.inner.diagnose(out)
 
     def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
-        """N governors in lockstep: the inner controller's batched policy, one projected
-        reference per run (looped copies when the inner controller has no batched form)."""
+        """N governors in lockstep: the inner controller's batched policy.
+
+        One projected reference per run; looped copies when the inner controller has no
+        batched form.
+        """
         inner = batched_policy(self.inner, n, nthread=nthread)
         if isinstance(inner, LoopedPolicy):
             return LoopedPolicy([copies(self)() for _ in range(n)])

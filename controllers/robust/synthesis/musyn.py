@@ -12,21 +12,22 @@ minimum-phase fit of every D scaling. Two D steps:
   fixed-order designs keep their results): SLICOT ``sb10yd`` magnitude fits, the order
   raised until the fitted scalings reproduce the exact ones within ``fit_tol``.
 
-The best iteration (lowest mu peak) is returned, certified by ``ab13dd`` on the D-scaled
-closed loop, optionally reduced by balanced truncation (to an order, or to the lowest order
-whose mu peak stays within ``reduce_tol``). See ``docs/robust-synthesis.md``.
-
-The D scalings live in :mod:`controllers.robust.scalings.dscale` and
-:mod:`controllers.robust.scalings.dfit`, the mu step and the certificate in
-:mod:`controllers.robust.synthesis.closed_loop`, the result records in
+``constant_blocks=``: D-K against time-varying blocks, their D held constant over frequency
+(:mod:`controllers.robust.synthesis.time_varying`). The best iteration (lowest mu peak, or
+bound) is returned, certified by ``ab13dd`` on the D-scaled closed loop, optionally reduced by
+balanced truncation (to an order, or to the lowest order whose mu peak stays within
+``reduce_tol``). See ``docs/robust-synthesis.md``. The D scalings live in
+:mod:`controllers.robust.scalings.dscale` and :mod:`controllers.robust.scalings.dfit`, the mu
+step and the certificate in :mod:`controllers.robust.synthesis.closed_loop`, the records in
 :mod:`controllers.robust.synthesis.records`; this module runs the sb10yd loop and dispatches.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
 import control
@@ -57,6 +58,7 @@ from controllers.robust.synthesis.records import (
     converged,
     report,
 )
+from controllers.robust.synthesis.time_varying import iterate_constant
 
 _LOG = logging.getLogger(__name__)
 _DEFAULT_FIT_TOL = {"sb10yd": 0.01, "log": 0.002}  # relative fit tolerance per fit method
@@ -84,6 +86,7 @@ def musyn(
     hinf_options: Mapping[str, Any] | None = None,
     fit_method: FitMethod = "auto",
     reduce_tol: float | None = None,
+    constant_blocks: Sequence[int] | None = None,
 ) -> MusynResult:
     """Mu-synthesis by D-K iteration.
 
@@ -129,6 +132,9 @@ def musyn(
         Reduce the final controller by balanced truncation to the lowest order whose
         closed loop is stable with a mu peak at most ``(1 + reduce_tol)`` times the full
         controller's (re-verified on the refined grid); exclusive with ``reduce_order``.
+    constant_blocks : sequence of int, optional
+        BLK rows (0-based) whose D is constant (time-varying blocks), the performance block
+        (last) then too; sb10yd fits. ``gamma`` certifies that bound, ``mu_peak`` is LTI mu.
 
     Returns
     -------
@@ -143,7 +149,7 @@ def musyn(
 
     """
     discrete = is_discrete(P) if isinstance(P, control.StateSpace) else False
-    method = _pick_method(fit_method, fit_order, discrete)
+    method = _pick_method(fit_method, fit_order, discrete, constant_blocks is not None)
     tol_fit = _DEFAULT_FIT_TOL[method] if fit_tol is None else float(fit_tol)
     structure = _check_args(P, nmeas, ncon, blk, max_iter, tol, fit_order, max_fit_order,
                             tol_fit, (reduce_order, reduce_tol))
@@ -155,16 +161,21 @@ def musyn(
                      fit_order, max_fit_order, tol_fit, hopts, verbose)
     if verbose:
         print(HEADER)
-    loop = iterate_log if method == "log" else _iterate
+    loop = _iterate if method == "sb10yd" else iterate_log
+    if constant_blocks is not None:  # D-K against time-varying blocks
+        loop = functools.partial(iterate_constant, k_step=_k_step,
+                                 constant=tuple(int(i) for i in constant_blocks))
     history, best, w = loop(prob, w, max_iter, tol)
     return _finish(prob, history, best, w, reduce_order, reduce_tol)
 
 
 def _pick_method(fit_method: str, fit_order: int | Literal["auto"],
-                 discrete: bool) -> Literal["log", "sb10yd"]:
-    """The D step that ``fit_method`` names for this order and time base."""
+                 discrete: bool, held: bool) -> Literal["log", "sb10yd"]:
+    """The D step that ``fit_method`` names for this order, time base and constant blocks."""
+    if held and fit_method == "log":
+        raise RobustControlError("musyn: constant_blocks uses the sb10yd fits, not 'log'")
     if fit_method == "auto":
-        return "log" if fit_order == "auto" and not discrete else "sb10yd"
+        return "log" if fit_order == "auto" and not discrete and not held else "sb10yd"
     if fit_method == "log" and discrete:
         raise RobustControlError("musyn: fit_method='log' needs a continuous plant; use "
                                  "'sb10yd' (or 'auto') for discrete ones")
@@ -194,9 +205,7 @@ def _check_args(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructur
             f"{max_iter}, {tol}, {max_fit_order}, {fit_tol}"
         )
     if fit_order != "auto" and (not isinstance(fit_order, int) or fit_order < 0):
-        raise RobustControlError(
-            f"musyn: fit_order must be 'auto' or an int >= 0, got {fit_order!r}"
-        )
+        raise RobustControlError(f"musyn: fit_order must be 'auto' or an int >= 0: {fit_order!r}")
     if reduce[0] is not None and reduce[1] is not None:
         raise RobustControlError("musyn: give reduce_order or reduce_tol, not both")
     if reduce[1] is not None and not reduce[1] >= 0:

@@ -1,8 +1,11 @@
 """The synthesized designs: hinf, mu, dsa_mu, dsa_mu_literal (Algorithm 1 and ours), dsa_mu_task.
 
+``dsa_mu_tv`` is ``dsa_mu_task``'s plant synthesized against the time-varying certificate (D-K
+with constant D on Delta_Theta and Delta_J, :mod:`testbed.design.certificates`).
+
 Every design is continuous-time on the identified plant (exact ZOH inverse of the N4SID model),
 then discretized at 1 ms by Tustin and stored as an LTI controller: inputs
-``tracking_error`` (q_d - q) plus, for ``dsa_mu`` and ``dsa_mu_task``, the ``safety_signal``;
+``tracking_error`` (q_d - q) plus, for the safety-signal designs, the ``safety_signal``;
 feedforward qdot_d. Weights and their rationale: docs/formulation.md, section 6 and
 "dsa_mu_task" (:mod:`testbed.design.velocity.task`, its checks
 :mod:`testbed.design.velocity.certificate`).
@@ -26,6 +29,7 @@ from controllers.robust.errors import SynthesisError
 from controllers.robust.structure.lft import lft_lower
 from controllers.robust.structure.ucover import ucover
 from testbed.arm.model import CONTROL_PERIOD_S
+from testbed.design.certificates import time_varying_bounds
 from testbed.design.identify import (
     collect_data,
     identification_scenario,
@@ -56,9 +60,12 @@ from testbed.design.velocity.task import TaskDesignConfig, task_map, task_safety
 from testbed.scenarios import SCENARIOS, Scenario
 from testbed.scenarios.regime import regime_name
 
-DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu", "dsa_mu_literal", "dsa_mu_task")
+DESIGNS: tuple[str, ...] = ("hinf", "mu", "dsa_mu", "dsa_mu_literal", "dsa_mu_task",
+                            "dsa_mu_tv")
 #: The designs whose controller also reads the safety signal.
-SAFETY_SIGNAL_DESIGNS: tuple[str, ...] = ("dsa_mu", "dsa_mu_task")
+SAFETY_SIGNAL_DESIGNS: tuple[str, ...] = ("dsa_mu", "dsa_mu_task", "dsa_mu_tv")
+#: The designs on the task-space SAGP (:mod:`testbed.design.velocity.task`).
+TASK_DESIGNS: tuple[str, ...] = ("dsa_mu_task", "dsa_mu_tv")
 #: Activation level h_act of the safety signal [m].
 ACTIVATION_M = 0.03
 #: CBF rate alpha of the literal SAGP, psi = L_g h u + alpha h [1/s].
@@ -79,6 +86,12 @@ class DesignConfig:
     fit_order: int = 3
     localization_std_m: float = 0.005
     task: TaskDesignConfig = field(default_factory=TaskDesignConfig)
+    tv: TaskDesignConfig = field(default_factory=lambda: TaskDesignConfig(
+        max_iter=10, time_varying_blocks=(1, 2)))
+
+    def task_config(self, name: str) -> TaskDesignConfig:
+        """The task-space configuration of ``dsa_mu_task`` or ``dsa_mu_tv``."""
+        return self.tv if name == "dsa_mu_tv" else self.task
 
 
 def prepare(scenario: Scenario | None = None) -> DesignContext:
@@ -100,8 +113,8 @@ def generalized_plant(name: str, ctx: DesignContext, cfg: DesignConfig) -> Gener
         return mixed_sensitivity(ctx.plant, cfg.tracking)
     if name == "mu":
         return robust_tracking(ctx.plant, w_i, cfg.tracking)
-    if name == "dsa_mu_task":
-        t = cfg.task
+    if name in TASK_DESIGNS:
+        t = cfg.task_config(name)
         return task_safety_plant(ctx.plant, w_i, t.tracking, t.safety, ctx.barrier,
                                  task_map(ctx.barrier.q, t.task_scale), t.cover_weight())
     residual = barrier_residual(ctx.scenario, cfg.activation_m, cfg.localization_std_m)
@@ -124,15 +137,18 @@ def synthesize(name: str, ctx: DesignContext, cfg: DesignConfig | None = None,
     k, omega = _synthesis_step(name, gp, cfg, info, verbose)
     inputs: tuple[str, ...] = ("tracking_error",)
     params: dict[str, dict[str, float]] = {}
-    weights = {key: v for key, v in dataclasses.asdict(cfg).items() if key != "task"}
-    if name == "dsa_mu_task":
-        k, omega, checks = finish_task(k, gp, ctx.plant, ctx.scenario, ctx.barrier, cfg.task)
+    weights = {key: v for key, v in dataclasses.asdict(cfg).items() if key not in ("task", "tv")}
+    if name in TASK_DESIGNS:
+        task = cfg.task_config(name)
+        k, omega, checks = finish_task(k, gp, ctx.plant, ctx.scenario, ctx.barrier, task)
         info.update(checks, dk_mu_peak=info["mu_peak"])
-        weights = dataclasses.asdict(cfg.task)
+        weights = dataclasses.asdict(task)
+        if task.time_varying_blocks:
+            info["time_varying_certificate"] = _tv_record(k, gp, omega, task, checks)
     info["seconds"] = time.perf_counter() - start
     if name in SAFETY_SIGNAL_DESIGNS:
         inputs = ("tracking_error", "safety_signal")
-        h_act = info["activation_m"] if name == "dsa_mu_task" else cfg.activation_m
+        h_act = info["activation_m"] if name in TASK_DESIGNS else cfg.activation_m
         params = {"safety_signal": {"activation_m": h_act}}
     info.update(
         weights=jsonable(weights),
@@ -155,6 +171,22 @@ def synthesize(name: str, ctx: DesignContext, cfg: DesignConfig | None = None,
                   synthesis=info)
 
 
+def _tv_record(k: ct.StateSpace, gp: GeneralizedPlant, omega: np.ndarray,
+               task: TaskDesignConfig, checks: dict[str, Any]) -> dict[str, Any]:
+    """The time-varying bounds of the final controller on the certificate grid (sidecar).
+
+    ``rs_certified`` / ``rp_certified``: the bound below 1 and W_J covering the measured loop
+    error (the Delta_J block's size is only as good as its cover, as for ``certified``).
+    """
+    closed = lft_lower(gp.P, k)
+    assert isinstance(closed, ct.StateSpace)
+    bounds = time_varying_bounds(closed, gp.blk, omega, task.time_varying_blocks)
+    covered = checks["jacobian_cover"]["measured_over_weight"] <= 1.0
+    return {**bounds, "time_varying_blocks": list(task.time_varying_blocks),
+            "rs_certified": bool(bounds["tv_rs"] < 1.0 and covered),  # type: ignore[operator]
+            "rp_certified": bool(bounds["tv_rp"] < 1.0 and covered)}  # type: ignore[operator]
+
+
 def _synthesis_step(name: str, gp: GeneralizedPlant, cfg: DesignConfig, info: dict[str, Any],
                     verbose: bool) -> tuple[ct.StateSpace, np.ndarray]:
     """H-inf (hinf) or D-K (the others): the continuous controller and its grid; fills info."""
@@ -168,13 +200,17 @@ def _synthesis_step(name: str, gp: GeneralizedPlant, cfg: DesignConfig, info: di
         return result.K, np.logspace(-2, 4, 300)
     if verbose:
         print(f"D-K iteration: {name}")
-    task = cfg.task if name == "dsa_mu_task" else None
+    task = cfg.task_config(name) if name in TASK_DESIGNS else None
+    held = task.time_varying_blocks if task and task.time_varying_blocks else None
     mres = musyn(gp.P, gp.nmeas, gp.ncon, gp.blk,
                  omega=task.dk_omega() if task else None,
                  max_iter=task.max_iter if task else cfg.max_iter,
-                 fit_order=task.fit_order if task else cfg.fit_order, verbose=verbose)
-    info.update(method="musyn (D-K, sb10fd K step, ab13md D step, sb10yd fits)",
-                **dk_record(mres))
+                 fit_order=task.fit_order if task else cfg.fit_order, verbose=verbose,
+                 constant_blocks=held)
+    method = "musyn (D-K, sb10fd K step, ab13md D step, sb10yd fits)"
+    if held:
+        method += f"; constant D on BLK rows {list(held)} (time-varying blocks)"
+    info.update(method=method, **dk_record(mres))
     return mres.K, np.asarray(mres.omega)
 
 

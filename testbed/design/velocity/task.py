@@ -14,6 +14,9 @@ Two changes to ``dsa_mu``'s generalized plant (equations: docs/formulation.md, s
   (and a shifted belief) presents, which the scalar SAGP of ``dsa_mu`` (fixed n_0) cannot. What
   is left, the change of J along the visited configurations, is Delta_J with the weight W_J,
   sized from measurements by :mod:`testbed.design.velocity.certificate`.
+
+``dsa_mu_tv`` is the same plant synthesized against the time-varying certificate: D-K with
+constant D on Delta_Theta and Delta_J (``TaskDesignConfig.time_varying_blocks``).
 """
 
 from __future__ import annotations
@@ -67,6 +70,11 @@ class TaskDesignConfig:
         h_act covers a belief error of this many sigma along the normal.
     max_iter, fit_order : int
         D-K iterations and order of every D fit.
+    time_varying_blocks : tuple of int
+        BLK rows whose D scaling D-K holds constant over frequency (musyn's
+        ``constant_blocks``): () for ``dsa_mu_task`` (LTI D-K), (1, 2) for ``dsa_mu_tv``
+        (Delta_Theta and Delta_J vary in time; docs/formulation.md, "What each certificate
+        covers").
 
     """
 
@@ -82,6 +90,7 @@ class TaskDesignConfig:
     belief_quantile: float = 3.3
     max_iter: int = 4
     fit_order: int = 3
+    time_varying_blocks: tuple[int, ...] = ()
 
     def cover_weight(self) -> ct.TransferFunction:
         """W_J(s)."""
