@@ -8,11 +8,13 @@ here trades tracking for clearance) and works on the grid of multiples of ``reso
    (block b: campaign seed ``seed + b``, the same seeds at every knob value and for every
    design). After each block the importance-sampling estimate over all blocks so far
    (:mod:`testbed.study.frontier.rare`) decides: *above* p* once its lower bound exceeds p*,
-   *at or below* once its upper bound is at most p*. A value that violates clearly stops
-   after one block; one whose interval still straddles p* after ``max_blocks`` is decided by
-   its estimate and marked undecided. A block decides only when its violating runs' weights
-   spread over at least ``min_effective`` of them (the normal interval is not to be trusted
-   on fewer). The matched value's estimate is stated on all ``max_blocks`` blocks.
+   *at or below* once its upper bound is at most p* after all ``max_blocks`` blocks. A value
+   that violates clearly stops after one block; "at or below" is never decided early, because
+   importance weights are heavy-tailed: a value read 1e-3 or less on 200 runs and 1.2e-3
+   [0.45, 1.95]e-3 on 600 (``mu_cbf_aw`` at 16 mm), the third block holding one heavy run.
+   A value whose interval still straddles p* after ``max_blocks`` is decided by its estimate
+   and marked undecided. A block decides only when its violating runs' weights spread over
+   at least ``min_effective`` of them.
 2. **The proposal** is the cross-entropy one (``search_runs`` runs of campaign seed
    ``seed + SEARCH_SEED_OFFSET``), found at the first knob value and kept while it covers the
    failure region: a value where the first block has fewer than ``min_hits`` violating runs,
@@ -76,12 +78,11 @@ def _cross_entropy(runner: PointRuns, scenario: Scenario, margin_m: float,
 
 
 def judge_knob(runner: PointRuns, scenario: Scenario, margin_m: float,
-               settings: SearchSettings, proposal: _Proposal, blocks_needed: int = 1
-               ) -> KnobPoint:
+               settings: SearchSettings, proposal: _Proposal) -> KnobPoint:
     """Judge one knob value against p* in blocks (module docstring, step 1).
 
-    A value judged at or below p* runs at least ``blocks_needed`` blocks (the matched value's
-    estimate is stated on all of them); one above p* stops at its first deciding block.
+    A value judged at or below p* runs every block (so the matched value's estimate is
+    stated on all of them); one above p* stops at its first deciding block.
     """
     if proposal.found_at_m is None and not _cross_entropy(runner, scenario, margin_m,
                                                           settings, proposal):
@@ -98,11 +99,11 @@ def judge_knob(runner: PointRuns, scenario: Scenario, margin_m: float,
         if block == 0 and proposal.found_at_m != margin_m and not _adequate(est, settings):
             if not _cross_entropy(runner, scenario, margin_m, settings, proposal):
                 return _unreachable(margin_m, settings)
-            return judge_knob(runner, scenario, margin_m, settings, proposal, blocks_needed)
+            return judge_knob(runner, scenario, margin_m, settings, proposal)
         if est.violations and est.effective_runs >= settings.min_effective:
             if est.lower > settings.p_star:
                 return KnobPoint(margin_m, est, below=False, decided=True, blocks=block + 1)
-            if est.upper <= settings.p_star and block + 1 >= blocks_needed:
+            if est.upper <= settings.p_star and block + 1 == settings.max_blocks:
                 return KnobPoint(margin_m, est, below=True, decided=True, blocks=block + 1)
     if not est.violations:
         return KnobPoint(margin_m, est, below=True, decided=False, blocks=settings.max_blocks,
@@ -162,11 +163,6 @@ def search_knob(runner: PointRuns, scenario: Scenario, start_m: float,
     while good is not None and bad is not None and good - bad > 1:
         mid = (good + bad) // 2
         good, bad = (mid, bad) if below(mid) else (good, mid)
-    if good is not None and judged[good].decided and judged[good].blocks < settings.max_blocks:
-        own = _Proposal(judged[good].estimate.shift, judged[good].estimate.scale,
-                        found_at_m=round(good * res, 10))  # its own proposal: blocks reused
-        judged[good] = judge_knob(runner, scenario, round(good * res, 10), settings, own,
-                                  blocks_needed=settings.max_blocks)
     point = None if good is None else judged[good]
     return MatchedKnob(runner.name, None if good is None else round(good * res, 10), point,
                        tuple(judged.values()), at_floor=good == lo_k, runs=runner.runs,

@@ -65,6 +65,8 @@ def test_the_search_finds_the_smallest_knob_at_the_level_from_either_side(start:
     assert abs(result.margin_m - want) <= settings.resolution_m + 1e-12
     assert exact(result.margin_m) <= 1.6 * settings.p_star  # within the estimator's error
     assert result.point is not None and result.point.blocks == settings.max_blocks
+    assert result.point.below  # the matched value is one judged at or below p*, on every block
+    assert all(p.blocks == settings.max_blocks for p in result.points if p.below and p.decided)
     e = result.point.estimate
     assert e.lower <= exact(result.margin_m) <= e.upper
     for p in result.points:  # every verdict that the interval decided is right
