@@ -113,7 +113,8 @@ def _ideal(scenario: Scenario, settings: SearchSettings, tracking_runs: int) -> 
     window, window_se = _mean_se(study.window_rmse_m[:, 0].tolist())
     return {"controller": "ideal", "role": "belief-aware ideal (floor)", "knob": "m",
             "margin_m": margin,
-            "exact_probability": float(ideal_probability(cut, [margin])[0]),
+            "exact_probability": float(ideal_probability(cut, [margin], directions=180,
+                                                         radii=81)[0]),  # as the margin
             "search": check.as_dict(),
             "tracking": {"runs": len(seeds), "rmse_m": rmse, "rmse_se_m": rmse_se,
                          "window_rmse_m": window, "window_rmse_se_m": window_se, "failed": 0,
