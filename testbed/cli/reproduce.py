@@ -13,6 +13,7 @@ from testbed.study.reproduce.reproduction import (
     DEFAULT_FALSIFY_BUDGET,
     DEFAULT_RUNS,
     QUICK_DURATION_S,
+    QUICK_MC_RUNS,
     ReproduceConfig,
 )
 
@@ -41,7 +42,8 @@ def add_command(subparsers: Any) -> None:
                    help="a stored regime sweep whose regime map the report shows (default: "
                    "docs/regimes/ of the repository, when present)")
     p.add_argument("--quick", action="store_true",
-                   help=f"small and fast: {QUICK_DURATION_S} s runs, 160x120 videos at 10 fps")
+                   help=f"small and fast: {QUICK_DURATION_S} s runs, at most {QUICK_MC_RUNS} Monte "
+                   "Carlo runs, a smoke-size matched study, 160x120 videos at 10 fps")
     p.add_argument("--fps", type=positive_float, default=None,
                    help="video frame rate [1/s] (default 30, quick 10)")
     p.add_argument("--size", type=parse_size, default=None, metavar="WxH",

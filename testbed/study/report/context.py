@@ -158,7 +158,7 @@ def build_context(rep: Reproduction, total_s: float) -> dict[str, Any]:
         "title": "DSA-mu in MuJoCo: the paper's study, reproduced",
         "generated_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
         "command": _command(rep),
-        "config": cfg.to_dict(), "quick": cfg.quick, "runs": cfg.runs,
+        "config": cfg.to_dict(), "quick": cfg.quick, "runs": rep.comparison.get("runs", cfg.runs),
         "scenario_name": rep.scenario.name, "scenario": rep.scenario.to_dict(),
         "controllers": list(rep.controllers), "synthesized": rep.synthesized,
         "tables": all_tables(rep), "figures": figures, "videos": videos,

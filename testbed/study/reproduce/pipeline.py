@@ -19,7 +19,8 @@ robustness,
 7. ``figures``: :func:`testbed.study.figures.make_all_figures`;
 8. ``report``: ``index.html`` and ``README.md`` (:mod:`testbed.study.report`).
 
-``--quick`` is the small version for tests: every scenario cut to ``QUICK_DURATION_S`` with the
+``--quick`` is the small version for tests: at most ``QUICK_MC_RUNS`` Monte Carlo runs per
+controller, every scenario cut to ``QUICK_DURATION_S`` with the
 disturbance moved to 1-2 s (so it still lies inside the run), one timing seed, 160 x 120 videos
 at 10 frames/s, and the analysis without its MuJoCo check run. Everything stochastic is seeded
 from ``--seed``, so two reproductions with the same arguments write the same numbers
@@ -45,6 +46,7 @@ from testbed.study.reproduce.reproduction import (
     FIGURES,
     QUICK_DISTURBANCE_S,
     QUICK_DURATION_S,
+    QUICK_MC_RUNS,
     ROBUSTNESS,
     VIDEOS,
     ReproduceConfig,
@@ -123,7 +125,8 @@ def _comparison(rep: Reproduction) -> None:
     out = cfg.out / COMPARISON
     timing = (cfg.seed,) if cfg.quick else None
     extra: dict[str, Any] = {} if timing is None else {"timing_seeds": timing}
-    rep.comparison = run_study(rep.scenario, rep.controllers, out, runs=cfg.runs, seed=cfg.seed,
+    runs = min(cfg.runs, QUICK_MC_RUNS) if cfg.quick else cfg.runs
+    rep.comparison = run_study(rep.scenario, rep.controllers, out, runs=runs, seed=cfg.seed,
                                workers=cfg.workers, progress=cfg.progress,
                                matched=rep.matched or None, theorems=rep.theorems or None,
                                **extra)
@@ -131,7 +134,7 @@ def _comparison(rep: Reproduction) -> None:
         if key != "total_s":
             rep.stages_s[f"comparison: {key.removesuffix('_s').replace('_', ' ')}"] = value
     campaigns = sorted(p.parent for p in out.glob(f"*/{MANIFEST}"))
-    preferred = out / f"montecarlo_{cfg.runs}"
+    preferred = out / f"montecarlo_{runs}"
     where = preferred if preferred in campaigns else (campaigns[0] if campaigns else None)
     if where is None:
         raise ReproduceError(f"run_study wrote no Monte Carlo campaign under {out}")

@@ -28,6 +28,9 @@ QUICK_SEARCH: dict[str, Any] = {"block_runs": 12, "search_runs": 12, "max_blocks
                                  "min_hits": 1, "min_effective": 1.0, "resolution_m": 5e-3,
                                  "step_m": 5e-3}
 QUICK_TRACKING_RUNS = 4
+#: Most Monte Carlo runs per controller in ``--quick`` mode (a smoke run: ``--runs`` above it
+#: is cut to it).
+QUICK_MC_RUNS = 20
 #: Length of every scenario in ``--quick`` mode [s] (covers the obstacle arc, 1.54-2.46 s).
 QUICK_DURATION_S = 2.5
 #: Disturbance window in ``--quick`` mode [s], and the settling window after it.
