@@ -22,6 +22,9 @@ obstacle rows with the exact penalty rho_s s (the hard solution whenever that ex
 exceeds its multipliers' sum); then the previous plan shifted and clipped
 (``controllers/mpc/fallback.py``). :attr:`MPC.stats`.
 
+N runs in lockstep (``MPC.batched``) solve their hard QPs together and exactly
+(``controllers/mpc/active_set.py``); a run that solver leaves comes back to its MPC's ProxQP.
+
 Diagnostics (:mod:`controllers.base`), per step: ``mpc_qp``, a QP was solved (False: the
 shortcut); ``safety_active``, the plan rests on its obstacle rows: one of their multipliers
 above ``model.ACTIVE_DUAL_TOL`` in the QP that gave the plan, or the shifted plan of a failed
@@ -158,7 +161,7 @@ class MPC(Controller):
         # Representative obstacle rows for the preconditioner: the linearization at q_d(0).
         q0 = np.repeat(context.reference.q[:1], n_p, axis=0)
         grad0 = context.barrier.value_and_gradient(q0)[1]
-        self._cmat[m_obs:] = obstacle_rows(d, grad0)[0]
+        self._cmat[m_obs:] = obstacle_rows(d, grad0[None])[0][0]
         self._hess = d.hess
         self._build_qps()
         self._plan = np.zeros((1, n))
@@ -209,12 +212,8 @@ class MPC(Controller):
             self._plan[0] = self.finish_qp(terms, 0, qdot)
         return bool(feasible[0])
 
-    def load_qp(self, terms: StepTerms, i: int) -> None:
-        """Write run i's rows of ``terms`` into the hard QP and warm-start it (solve next).
-
-        ``qp.solve()`` then equals ``qp.solve(shifted, None, z)``: proxsuite's warm start only
-        copies x and z into ``qp.results`` (which ``update`` has just zeroed).
-        """
+    def load_rows(self, terms: StepTerms, i: int) -> None:
+        """Write run i's rows, bounds and Hessian of ``terms`` into this MPC's QP data."""
         n, m_obs = 3 * self.n_c, self._m_obs
         self._cmat[m_obs:] = terms.rows[i]
         self._l[m_obs:] = terms.lower_obs[i]
@@ -222,19 +221,32 @@ class MPC(Controller):
         self._scale[:] = terms.scale[i]
         if terms.hess is not None:  # a task-space cost: the Hessian of step k
             self._hess = terms.hess
+
+    @property
+    def duals(self) -> Array:
+        """The hard QP's multipliers of the last step that solved it (default warm start)."""
+        return self._z
+
+    def load_qp(self, terms: StepTerms, i: int, duals: Array | None = None) -> None:
+        """Write run i's rows of ``terms`` into the hard QP and warm-start it (solve next).
+
+        ``qp.solve()`` then equals ``qp.solve(shifted, None, z)``: proxsuite's warm start only
+        copies x and z into ``qp.results`` (which ``update`` has just zeroed); z: ``duals``.
+        """
+        if duals is not None:
+            self._z[:] = duals
+        self.load_rows(terms, i)
         self.qp.update(H=None if terms.hess is None else self._hess, g=terms.g[i],
                        C=self._cmat, l=self._l, u=self._u, update_preconditioner=False,
                        mu_in=QP_MU_IN)
-        self._z[m_obs:-1] = self._z[m_obs + 1 :]  # shift the obstacle duals with the plan
-        res = self.qp.results
-        res.x[:] = terms.shifted[i]
-        res.z[:] = self._z
+        self._z[self._m_obs : -1] = self._z[self._m_obs + 1 :]  # shift with the plan
+        self.qp.results.x[:] = terms.shifted[i]
+        self.qp.results.z[:] = self._z
 
     def accept_unconstrained(self, plan: Array) -> Array:
         """The plan of a step whose unconstrained optimum is feasible (no solver, zero duals)."""
-        self.stats["steps"] += 1
-        self.stats["solved"] += 1
-        self.stats["unconstrained"] += 1
+        for key in ("steps", "solved", "unconstrained"):
+            self.stats[key] += 1
         self.obstacle_active = self.solved_qp = False
         self._z[:] = 0.0
         self.stats["iterations_mean"] = self.stats["iterations_total"] / self.stats["steps"]
@@ -252,14 +264,17 @@ class MPC(Controller):
             plan, self._z = res.x, res.z.copy()
             self.obstacle_active = rows_bind(self._z[self._m_obs :])
         else:
-            self.stats["not_solved"] += 1
-            name = str(status).rsplit(".", 1)[-1]
-            self.stats["hard_status"][name] = self.stats["hard_status"].get(name, 0) + 1
             self.stats["hard_pri_res_max"] = max(self.stats["hard_pri_res_max"],
                                                  float(res.info.pri_res))
-            plan = self._fallback(terms.g[i], terms.shifted[i], qdot)
+            plan = self.fail_hard(terms, i, qdot, str(status).rsplit(".", 1)[-1])
         self.stats["iterations_mean"] = self.stats["iterations_total"] / self.stats["steps"]
         return plan
+
+    def fail_hard(self, terms: StepTerms, i: int, qdot: Array, status: str) -> Array:
+        """Run i's plan from the fallbacks: its hard QP (rows loaded) failed with ``status``."""
+        self.stats["not_solved"] += 1
+        self.stats["hard_status"][status] = self.stats["hard_status"].get(status, 0) + 1
+        return self._fallback(terms.g[i], terms.shifted[i], qdot)
 
     def _fallback(self, g: Array, shifted: Array, qdot: Array) -> Array:
         """The soft QP's plan (exact slack penalty), else the shifted plan clipped."""
@@ -281,9 +296,5 @@ class MPC(Controller):
 
     # ---- N runs in lockstep -------------------------------------------------------------
     def batched(self, n: int, nthread: int = 0) -> BatchPolicy:
-        """N copies of this MPC in lockstep (:class:`controllers.mpc.batched.BatchedMPC`).
-
-        The QP data of all runs is one set of array operations (:func:`step_terms` with B = N);
-        each run keeps its own QPs, warm starts and :attr:`stats`.
-        """
+        """N copies of this MPC in lockstep (:class:`controllers.mpc.batched.BatchedMPC`)."""
         return BatchedMPC(self, n, nthread)

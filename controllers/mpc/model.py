@@ -110,8 +110,8 @@ class Design:
         Servo modes x_s+ = A_s x_s + B_s u, and x_s per unit steady u.
     phi, gmat, g3 : arrays
         q_1..q_Np = Phi x0 + G U: (3 Np, 6), (3 Np, n) and G as (Np, 3, n), n = 3 Nc.
-    hess, kx, kr, kv, kp : arrays
-        The cost (:func:`cost_matrices`).
+    hess, hess_inv, kx, kr, kv, kp : arrays
+        The cost (:func:`cost_matrices`) and ``hess``'s inverse (the unconstrained optima).
     cmat, lower, upper : arrays
         Input rows (deviation, then box of u_1..u_{Nc-1}), (2n - 3, n), and their bounds
         (deviation rows about zero) [rad/s]; ``tdev`` (n, 6) gives their centres from x0.
@@ -136,6 +136,7 @@ class Design:
     gmat: Array
     g3: Array
     hess: Array
+    hess_inv: Array
     kx: Array
     kr: Array
     kv: Array
@@ -189,7 +190,8 @@ def design(abc: tuple[Array, Array, Array], context: ControllerContext, n_p: int
                          np.zeros((1, n_p, 3)))[0]
     return Design(
         n_p=n_p, n_c=n_c, a_s=a_s, b_s=b_s, xs_ss=xs_ss, phi=phi, gmat=gmat,
-        g3=gmat.reshape(n_p, 3, n), hess=hess, kx=kx, kr=kr, kv=kv, kp=kp,
+        g3=gmat.reshape(n_p, 3, n), hess=hess,
+        hess_inv=np.asarray(np.linalg.inv(hess), dtype=float), kx=kx, kr=kr, kv=kv, kp=kp,
         cmat=np.vstack([cdev, np.eye(n)[3:]]), lower=np.concatenate([-dev_n, -box]),
         upper=np.concatenate([dev_n, box]), tdev=tdev, dev=dev, vlim=vlim,
         ref_q=ref_q, ref_v=np.vstack([traj.qdot, np.repeat(traj.qdot[-1:], pad, axis=0)]),
@@ -231,8 +233,8 @@ class StepTerms(NamedTuple):
 
 
 def obstacle_rows(d: Design, grad: Array) -> tuple[Array, Array]:
-    """Unit-norm rows grad_j^T G_j / s_j (..., Np, n) and their norms s_j [m per rad/s]."""
-    rows = np.einsum("...jk,jkn->...jn", grad, d.g3)
+    """Unit-norm rows grad_j^T G_j / s_j (B, Np, n) and their norms s_j [m per rad/s]."""
+    rows = np.matmul(grad.transpose(1, 0, 2), d.g3).transpose(1, 0, 2)  # Np products (B, 3)(3, n)
     scale = np.sqrt(np.einsum("...jn,...jn->...j", rows, rows))
     return rows / scale[..., None], scale
 

@@ -34,12 +34,14 @@ def unconstrained_plans(d: Design, terms: StepTerms) -> tuple[Array, np.ndarray]
         True where the optimum satisfies every row (then it solves the QP exactly).
 
     """
-    hess = d.hess if terms.hess is None else terms.hess
-    plans: Array = np.asarray(-np.linalg.solve(hess, terms.g.T).T, dtype=np.float64)
+    if terms.hess is None:
+        plans: Array = -(terms.g @ d.hess_inv)  # H symmetric: (H^-1 g)^T = g^T H^-1
+    else:
+        plans = np.asarray(-np.linalg.solve(terms.hess, terms.g.T).T, dtype=np.float64)
     n = 3 * d.n_c
     inputs = plans @ d.cmat.T  # deviation rows (n), then the box of u_1..u_{Nc-1}
     feasible = np.all((inputs[:, :n] >= terms.lower_dev) & (inputs[:, :n] <= terms.upper_dev),
                       axis=1)
     feasible &= np.all((inputs[:, n:] >= d.lower[n:]) & (inputs[:, n:] <= d.upper[n:]), axis=1)
-    feasible &= np.all(np.einsum("bjn,bn->bj", terms.rows, plans) >= terms.lower_obs, axis=1)
+    feasible &= np.all(np.matvec(terms.rows, plans) >= terms.lower_obs, axis=1)
     return plans, feasible

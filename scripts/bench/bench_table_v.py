@@ -5,8 +5,15 @@ the controller's vectorized form or N looped copies), and the bare ``Batch.step(
 N plants for the same number of control steps is timed in the same process, interleaved, so
 the ratio wall / bare says what the controllers and the loop cost on top of the physics.
 
+Each repeat runs the baseline (``--baseline``, default ``dsa_mu``), every controller, and the
+baseline again, so each controller's cost per run is also given relative to the baseline's in
+the same repeat (``x base``: the median over the repeats of wall / the mean of the repeat's two
+baseline walls, all campaigns of N runs), which cancels most of a shared machine's load.
+Medians over ``--repeats``.
+
 Usage: ``python scripts/bench/bench_table_v.py [--runs 200] [--duration 7] [--repeats 1]
-[--json]``; results in ``docs/benchmarks.md``.
+[--controllers mpc,mpc_task] [--baseline dsa_mu] [--json]``; results in
+``docs/benchmarks.md``.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import dataclasses
 import json
 import statistics
 import time
+from typing import Any
 
 import numpy as np
 
@@ -40,6 +48,17 @@ def bare_batch(scenario: Scenario, seeds: list[int], level: str) -> float:
     return time.perf_counter() - start
 
 
+def campaign(scenario: Scenario, name: str, seeds: list[int]) -> dict[str, Any]:
+    """One campaign of ``name``: wall and CPU time [s], the bare physics beside it, failures."""
+    controller = make_controller(name)
+    start, cpu = time.perf_counter(), time.process_time()
+    metrics = batch_metrics(scenario, controller, seeds)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    failed = sum(1 for m in metrics if m.get("failure") is not None)
+    return {"wall_s": wall, "cpu_s": cpu, "failed": failed,
+            "bare_s": bare_batch(scenario, seeds, controller.command_level)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=200)
@@ -47,33 +66,46 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--controllers", default=",".join(PAPER_CONTROLLERS),
                         help="comma-separated names (default: the paper's)")
+    parser.add_argument("--baseline", default="dsa_mu",
+                        help="the controller every cost is also given relative to")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     scenario = dataclasses.replace(SCENARIOS.get("paper"), duration_s=args.duration,
                                    settle_window_s=(0.0, args.duration))
     seeds = campaign_seeds(scenario, args.runs)
+    names = [n for n in args.controllers.split(",") if n != args.baseline]
+    names = [args.baseline, *names]
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name in names}
+    base = []
+    for _ in range(args.repeats):  # interleaved: every repeat sees the same machine load
+        for name in names:
+            runs[name].append(campaign(scenario, name, seeds))
+        after = campaign(scenario, args.baseline, seeds)["wall_s"]  # the baseline again
+        base.append(0.5 * (runs[args.baseline][-1]["wall_s"] + after))
     rows = []
-    for name in args.controllers.split(","):
-        controller = make_controller(name)
-        walls, bares = [], []
-        for _ in range(args.repeats):
-            start = time.perf_counter()
-            metrics = batch_metrics(scenario, controller, seeds)
-            walls.append(time.perf_counter() - start)
-            bares.append(bare_batch(scenario, seeds, controller.command_level))
-        failed = sum(1 for m in metrics if m.get("failure") is not None)
-        rows.append({"controller": name, "wall_s": statistics.median(walls),
-                     "bare_s": statistics.median(bares), "failed": failed})
+    for name in names:
+        walls = [r["wall_s"] for r in runs[name]]
+        rows.append({
+            "controller": name, "wall_s": statistics.median(walls),
+            "cpu_s": statistics.median(r["cpu_s"] for r in runs[name]),
+            "bare_s": statistics.median(r["bare_s"] for r in runs[name]),
+            "ms_per_run": 1e3 * statistics.median(walls) / args.runs,
+            "x_base": statistics.median(w / b for w, b in zip(walls, base, strict=True)),
+            "x_base_all": [round(w / b, 3) for w, b in zip(walls, base, strict=True)],
+            "failed": runs[name][-1]["failed"]})
     total, bare = sum(r["wall_s"] for r in rows), sum(r["bare_s"] for r in rows)
-    out = {"runs": args.runs, "duration_s": args.duration, "rows": rows, "total_s": total,
-           "bare_s": bare, "ratio": total / bare}
+    out = {"runs": args.runs, "duration_s": args.duration, "repeats": args.repeats,
+           "baseline": args.baseline, "rows": rows, "total_s": total, "bare_s": bare,
+           "ratio": total / bare}
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"Table V campaign: {args.runs} runs x {args.duration} s per controller on paper")
+    print(f"Table V campaign: {args.runs} runs x {args.duration} s per controller on paper, "
+          f"medians of {args.repeats}")
     for r in rows:
-        print(f"{r['controller']:16s} {r['wall_s']:8.1f} s  bare {r['bare_s']:6.1f} s  "
-              f"x{r['wall_s'] / r['bare_s']:6.2f}  failed {r['failed']}")
+        print(f"{r['controller']:16s} {r['wall_s']:8.1f} s  {r['ms_per_run']:7.1f} ms/run  "
+              f"bare {r['bare_s']:6.1f} s  x{r['wall_s'] / r['bare_s']:6.2f}  "
+              f"x{r['x_base']:5.2f} {args.baseline}  failed {r['failed']}")
     print(f"{'all':16s} {total:8.1f} s  bare {bare:6.1f} s  x{total / bare:6.2f}")
     return 0
 
