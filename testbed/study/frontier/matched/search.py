@@ -23,7 +23,8 @@ here trades tracking for clearance) and works on the grid of multiples of ``reso
    own. If the cross-entropy method cannot reach a violation at
    all (the elite level of min h stays above 0 for ``CE_ITERATIONS``), the value is judged
    at or below p* with no interval of its own, and says so.
-3. **Bracket, then bisect** (:func:`search_knob`): from ``start_m``, steps of ``step_m``
+3. **Bracket, then bisect** (:func:`search_knob`): from ``start_m``, first one grid step
+   (a start at the matched value is confirmed by two values), then steps of ``step_m``
    (doubling) up or down until the verdict changes, then bisection to one grid step. The
    matched knob is the smallest value judged at or below p*; every value tried is kept with
    its estimate, its runs and its campaigns (:mod:`testbed.study.frontier.matched.points`).
@@ -32,6 +33,7 @@ here trades tracking for clearance) and works on the grid of multiples of ``reso
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -128,6 +130,14 @@ def _unreachable(margin_m: float, settings: SearchSettings) -> KnobPoint:
                           "iterations: P is below what it can resolve")
 
 
+def _steps(step: int) -> Iterator[int]:
+    """The bracket's steps in grid units: 1 (the start checked), then step, 2 step, 4 step..."""
+    yield 1
+    while True:
+        yield step
+        step *= 2
+
+
 def search_knob(runner: PointRuns, scenario: Scenario, start_m: float,
                 settings: SearchSettings | None = None) -> MatchedKnob:
     """The matched knob of ``runner``'s controller on ``scenario`` (module docstring)."""
@@ -143,23 +153,23 @@ def search_knob(runner: PointRuns, scenario: Scenario, start_m: float,
             judged[k] = judge_knob(runner, scenario, round(k * res, 10), settings, proposal)
         return judged[k].below
 
-    step = max(1, int(round(settings.step_m / res)))
+    steps = _steps(max(1, int(round(settings.step_m / res))))
     if below(k):  # bracket downwards: the last value above p* and the first at or below
         good, bad = k, None
         while good > lo_k:
-            trial = max(lo_k, good - step)
+            trial = max(lo_k, good - next(steps))
             if not below(trial):
                 bad = trial
                 break
-            good, step = trial, 2 * step
+            good = trial
     else:
         good, bad = None, k
         while bad < hi_k:
-            trial = min(hi_k, bad + step)
+            trial = min(hi_k, bad + next(steps))
             if below(trial):
                 good = trial
                 break
-            bad, step = trial, 2 * step
+            bad = trial
     while good is not None and bad is not None and good - bad > 1:
         mid = (good + bad) // 2
         good, bad = (mid, bad) if below(mid) else (good, mid)

@@ -4,7 +4,8 @@ For each safety-aware design (the strongest versions and the paper's readings):
 
 1. the matched knob at p* (:func:`testbed.study.frontier.matched.search.search_knob`), on the
    scenario cut after the obstacle's pass
-   (:func:`testbed.study.frontier.matched.window.windowed`), starting from the registry's knob;
+   (:func:`testbed.study.frontier.matched.window.windowed`), starting from
+   :data:`SEARCH_START_M` (else the registry's knob);
 2. its tracking at that knob: a full-length campaign of ``tracking_runs`` runs of campaign
    seed ``settings.seed`` (the same seeds for every design and for the ideal), giving the mean
    RMSE and obstacle-window RMSE with their standard errors, and the check that no run had its
@@ -55,6 +56,14 @@ ROLES: dict[str, str] = {
     "pd_repulsive": "PD + repulsive field", "dsa_mu": "paper's DSA-mu (our reading)",
     "mu_cbf": "paper's cascade", "mpc": "paper's MPC", "dsa_mu_tv": "DSA-mu, TV-certified",
 }
+#: Where each design's search starts [m]: its matched knob in the reference study (`paper`,
+#: p* = 1e-3, ``docs/matched-safety/p1e-3/``). A start at the matched value is confirmed by two
+#: values (it and one grid step below); anywhere else the search brackets from it, so a start
+#: changes the search's cost, not its rule. Designs not listed start at the registry's knob.
+SEARCH_START_M: dict[str, float] = {
+    "dsa_mu_task": 0.021, "mu_cbf_aw": 0.0165, "mu_proj": 0.0165, "pd_repulsive": 0.0305,
+    "dsa_mu": 0.027, "mu_cbf": 0.0165,
+}
 #: Full-length runs behind each design's tracking numbers.
 TRACKING_RUNS = 200
 
@@ -91,10 +100,10 @@ def _design(out: Path, scenario: Scenario, name: str, settings: SearchSettings,
     controller = make_controller(name)
     start = margin_of(controller)
     runner = PointRuns(out / "search" / name, name, workers=workers, warn=warn)
-    matched = search_knob(runner, windowed(scenario), start if start is not None else 0.02,
-                          settings)
+    begin = SEARCH_START_M.get(name, start if start is not None else 0.02)
+    matched = search_knob(runner, windowed(scenario), begin, settings)
     row: dict[str, Any] = {"controller": name, "role": ROLES.get(name, ""),
-                           "knob": knob_name(controller), "registry_knob_m": start,
+                           "knob": knob_name(controller), "registry_knob_m": start, "search_start_m": begin,
                            "margin_m": matched.margin_m, "search": matched.as_dict()}
     row["tracking"] = None if matched.margin_m is None else tracking(
         out / "tracking", scenario, name, matched.margin_m, tracking_runs, settings.seed,

@@ -74,6 +74,16 @@ def test_the_search_finds_the_smallest_knob_at_the_level_from_either_side(start:
             assert p.below == (exact(p.margin_m) <= settings.p_star), p
 
 
+def test_a_start_at_the_matched_value_is_confirmed_by_two_values() -> None:
+    settings = SearchSettings(resolution_m=5e-4, block_runs=200, search_runs=200)
+    first = search_knob(HalfPlane(), PAPER, 0.005, settings)
+    assert first.margin_m is not None and len(first.points) > 2
+    again = search_knob(HalfPlane(), PAPER, first.margin_m, settings)
+    assert again.margin_m == first.margin_m
+    tried = sorted(p.margin_m for p in again.points)
+    assert tried == pytest.approx([first.margin_m - settings.resolution_m, first.margin_m])
+
+
 def test_a_clearly_violating_value_stops_after_one_block() -> None:
     runner = HalfPlane()
     result = search_knob(runner, PAPER, 0.005, SearchSettings())
