@@ -9,15 +9,21 @@ per simulation, :mod:`testbed.study.falsify.trace`), ``convergence.png``
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
 from pathlib import Path
 from typing import Any
+
+from testbed.campaign.pins import code_pin
 
 from testbed.study.falsify.figure import convergence_figure
 from testbed.study.falsify.search import OBJECTIVES, FalsifyResult
 from testbed.study.falsify.space import check_replayable, scenario_toml
 from testbed.study.falsify.summary import markdown
 from testbed.study.falsify.trace import running_worst, write_trace_csv
+from testbed.study.fileset import check_together, write_together
+from testbed.study.frontier.matched.files import finite
 
 WORST_TOML, FALSIFY_JSON, TRACE_CSV = "worst.toml", "falsify.json", "trace.csv"
 CONVERGENCE_PNG, FALSIFY_MD = "convergence.png", "falsify.md"
@@ -68,27 +74,64 @@ def result_dict(result: FalsifyResult, out: Path) -> dict[str, Any]:
     }
 
 
+def falsify_run_id(data: dict[str, Any]) -> str:
+    """12 hex digits naming one search: its code, scenario, settings and every evaluation."""
+    key = json.dumps({k: v for k, v in data.items() if k not in ("wall_s", "run_id")},
+                     sort_keys=True, default=str)
+    return hashlib.sha256(key.encode()).hexdigest()[:12]
+
+
 def write_falsify(result: FalsifyResult, out: str | Path) -> dict[str, Any]:
-    """Write every file of a search into ``out``; returns the JSON data."""
+    """Write every file of a search into ``out`` as one set; returns the JSON data.
+
+    The files are replaced together (:func:`testbed.study.fileset.write_together`): an
+    interrupted rewrite leaves the previous search's files, never a mix. Each names the run.
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     data = result_dict(result, out)
+    data["code"] = code_pin()
+    data["run_id"] = rid = falsify_run_id(data)
     text = scenario_toml(result.worst_scenario, [
         f"Worst case of {result.controller} found by falsification ({result.optimizer}, seed "
         f"{result.seed}, {len(result.search)} simulations): {data['metric']} = "
-        f"{result.replay_objective!r}", f"Replay: {data['replay_command']}"])
+        f"{result.replay_objective!r}", f"Replay: {data['replay_command']}", f"Run id: {rid}"])
     check_replayable(result.worst_scenario, text)
-    (out / WORST_TOML).write_text(text, encoding="utf-8")
-    (out / FALSIFY_JSON).write_text(json.dumps(data, indent=1) + "\n")
-    write_trace_csv(data, out / TRACE_CSV)
-    convergence_figure(data, out / CONVERGENCE_PNG)
-    (out / FALSIFY_MD).write_text(markdown(data))
+    body = json.dumps(finite(data), indent=1, allow_nan=False) + "\n"
+    write_together(out, {
+        WORST_TOML: lambda p: p.write_text(text, encoding="utf-8"),
+        FALSIFY_JSON: lambda p: p.write_text(body, encoding="utf-8"),
+        TRACE_CSV: lambda p: write_trace_csv(data, p),
+        CONVERGENCE_PNG: lambda p: convergence_figure(data, p),
+        FALSIFY_MD: lambda p: p.write_text(markdown(data) + f"\nRun id: `{rid}`.\n",
+                                           encoding="utf-8"),
+    }, rid)
+    return data
+
+
+def _read_one(folder: Path) -> dict[str, Any]:
+    """One stored search, refused if its files are not one complete set."""
+    data: dict[str, Any] = json.loads((folder / FALSIFY_JSON).read_text(encoding="utf-8"))
+    rid = data.get("run_id")
+
+    def named(name: str) -> str | None:
+        match = re.search(r"Run id: `?([0-9a-f]{12})", (folder / name).read_text("utf-8"))
+        return match.group(1) if match else None
+
+    check_together(folder, {FALSIFY_JSON: rid, WORST_TOML: named(WORST_TOML),
+                            FALSIFY_MD: named(FALSIFY_MD)})
     return data
 
 
 def load_results(root: str | Path) -> list[dict[str, Any]]:
-    """Every ``falsify.json`` under ``root`` (``root/falsify.json`` or ``root/*/falsify.json``)."""
+    """Every ``falsify.json`` under ``root`` (``root/falsify.json`` or ``root/*/falsify.json``).
+
+    Raises
+    ------
+    TestbedError
+        A search's files are a mix of two runs, or a rewrite of them was cut short.
+
+    """
     root = Path(root)
     paths = [root / FALSIFY_JSON] if (root / FALSIFY_JSON).is_file() else sorted(
         root.glob(f"*/{FALSIFY_JSON}"))
-    return [json.loads(p.read_text()) for p in paths]
+    return [_read_one(p.parent) for p in paths]

@@ -1,9 +1,8 @@
 """The matched study's files: ``matched.json``, ``matched.md`` and the figure, as one set.
 
-They are written into a fresh folder beside ``out`` and moved in file by file with
-``os.replace`` only once all of them exist, so an interrupted write leaves the previous set;
-every file names the run it belongs to (``run_id``: the study's code pin and settings,
-hashed). Non-finite numbers are written as JSON null (an estimate with no interval has
+They are replaced together (:func:`testbed.study.fileset.write_together`), so an
+interrupted write leaves the previous set; every file names the run it belongs to
+(``run_id``: the study's code pin and settings, hashed). Non-finite numbers are written as JSON null (an estimate with no interval has
 ``upper`` null and says why in its ``note``).
 """
 
@@ -11,32 +10,19 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
-import os
-import shutil
-import tempfile
+import re
 from pathlib import Path
 from typing import Any
 
 from testbed.errors import TestbedError
 from testbed.scenarios import Scenario
 from testbed.study import fmt
+from testbed.study.fileset import check_together, finite, write_together
 from testbed.study.frontier.matched.figure import figure
 from testbed.study.frontier.matched.tables import markdown
 
 #: The files of one study, in ``out``.
 FILES = ("matched.json", "matched.md", "matched.png", "matched.svg")
-
-
-def finite(value: Any) -> Any:
-    """``value`` with every non-finite float replaced by None (JSON null)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite(v) for v in value]
-    return value
 
 
 def run_id(data: dict[str, Any]) -> str:
@@ -48,20 +34,16 @@ def run_id(data: dict[str, Any]) -> str:
 
 def write(data: dict[str, Any], out: str | Path) -> dict[str, Path]:
     """Write the study's files into ``out`` (created) as one set; their paths by name."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     data = {**data, "run_id": run_id(data)}
-    stage = Path(tempfile.mkdtemp(prefix=".matched-", dir=out))
-    try:
-        text = json.dumps(finite(data), indent=2, allow_nan=False, default=fmt.jsonable)
-        (stage / "matched.json").write_text(text + "\n")
-        (stage / "matched.md").write_text(markdown(data) + f"\n\nRun id: `{data['run_id']}`.\n")
-        figure(data, stage / "matched.png")
-        for name in FILES:
-            os.replace(stage / name, out / name)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    return {name: out / name for name in FILES}
+    text = json.dumps(finite(data), indent=2, allow_nan=False, default=fmt.jsonable)
+    md = markdown(data) + f"\n\nRun id: `{data['run_id']}`.\n"
+    paths = write_together(out, {
+        "matched.json": lambda p: p.write_text(text + "\n", encoding="utf-8"),
+        "matched.md": lambda p: p.write_text(md, encoding="utf-8"),
+        "matched.png": lambda p: figure(data, p),
+        "matched.svg": lambda p: None,  # written beside the PNG by ``figure``
+    }, data["run_id"])
+    return {name: paths[name] for name in FILES}
 
 
 def read(out: str | Path, scenario: Scenario | None = None) -> dict[str, Any]:
@@ -70,7 +52,8 @@ def read(out: str | Path, scenario: Scenario | None = None) -> dict[str, Any]:
     Raises
     ------
     TestbedError
-        The file is missing or not a matched study, or it was run on another scenario.
+        The file is missing or not a matched study, it was run on another scenario, or its
+        files are a mix of two runs.
 
     """
     path = Path(out) / "matched.json"
@@ -81,6 +64,10 @@ def read(out: str | Path, scenario: Scenario | None = None) -> dict[str, Any]:
                            "testbed matched --out DIR` first") from None
     if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
         raise TestbedError(f"{path}: not a matched.json (no rows)")
+    md = path.with_name("matched.md")
+    named = re.search(r"Run id: `([0-9a-f]{12})`", md.read_text("utf-8")) if md.is_file() else None
+    check_together(path.parent, {"matched.json": data.get("run_id"),
+                                 "matched.md": named.group(1) if named else None})
     if scenario is not None and data.get("scenario") != json.loads(
             json.dumps(scenario.to_dict(), default=fmt.jsonable)):
         raise TestbedError(f"{path}: run on scenario {data.get('scenario', {}).get('name')!r}, "
