@@ -15,7 +15,7 @@ default.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -68,21 +68,31 @@ def smoothness(scenario: Scenario, names: Sequence[str],
         "min_h_m", "rmse_m"}}}``.
 
     """
+    quiet = noise_free(scenario)
+    rows = {}
+    for name, margin, result in noise_free_runs(quiet, names, margins, seed):
+        rows[name] = {"margin_m": margin, **window_commands(result, quiet),
+                      "min_h_m": result.metrics["min_h_m"], "rmse_m": result.metrics["rmse_m"]}
+    return {"scenario": quiet.name, "seed": seed, "rows": rows}
+
+
+def noise_free_runs(quiet: Scenario, names: Sequence[str],
+                    margins: Mapping[str, float | None] | None, seed: int
+                    ) -> Iterator[tuple[str, float | None, Any]]:
+    """Each controller once on ``quiet`` (a :func:`noise_free` scenario): name, knob, result.
+
+    A controller with a knob value in ``margins`` [m] runs at it, else at its default.
+    """
     from controllers.knobs import with_margin
     from controllers.registry import make_controller
     from testbed.runner import simulate
 
-    quiet = noise_free(scenario)
-    rows = {}
     for name in names:
         margin = (margins or {}).get(name)
         controller = make_controller(name)
         if margin is not None:
             controller = with_margin(controller, margin)
-        result = simulate(quiet, controller, seed)
-        rows[name] = {"margin_m": margin, **window_commands(result, quiet),
-                      "min_h_m": result.metrics["min_h_m"], "rmse_m": result.metrics["rmse_m"]}
-    return {"scenario": quiet.name, "seed": seed, "rows": rows}
+        yield name, margin, simulate(quiet, controller, seed)
 
 
 def matched_margins(matched: Mapping[str, Any] | None) -> dict[str, float]:

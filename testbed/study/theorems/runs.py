@@ -48,19 +48,11 @@ def chattering_runs(scenario: Scenario, names: Sequence[str],
         "tv_u_window", "measure": ChatterMeasure as data, or None}}}``.
 
     """
-    from controllers.knobs import with_margin
-    from controllers.registry import make_controller
-    from testbed.runner import simulate
-    from testbed.study.compare.smoothness import noise_free
+    from testbed.study.compare.smoothness import noise_free, noise_free_runs
 
     quiet = noise_free(scenario)
     rows = {}
-    for name in names:
-        margin = (margins or {}).get(name)
-        controller = make_controller(name)
-        if margin is not None:
-            controller = with_margin(controller, margin)
-        result = simulate(quiet, controller, seed)
+    for name, margin, result in noise_free_runs(quiet, names, margins, seed):
         measure = window_chattering(result, quiet)
         rows[name] = {"margin_m": margin, "level": result.command_level,
                       "min_h_m": result.metrics["min_h_m"],
