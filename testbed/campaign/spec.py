@@ -29,6 +29,12 @@ SCHEMA_VERSION = 2
 DEFAULT_CHUNK_STEPS = 100_000
 #: Largest automatic chunk size (the lockstep batch gains nothing beyond it).
 DEFAULT_CHUNK_SIZE = 200
+#: Most runs of one campaign: a million 7 s runs are about two weeks on 2 cores, and the
+#: seeds alone of 1e12 would not fit in memory.
+MAX_RUNS = 1_000_000
+#: Most system-steps (1 ms periods) in one chunk: a chunk is one lockstep batch held in
+#: memory with its logs (about 0.3 kB per run and step), so 4e6 is about 1.2 GB.
+MAX_CHUNK_STEPS = 4_000_000
 #: File name of the manifest inside the campaign directory.
 MANIFEST = "campaign.json"
 #: Folder of the chunk files inside the campaign directory.
@@ -83,6 +89,15 @@ class CampaignSpec:
                                 ("chunk_size", self.chunk_size, 1)):
             if not isinstance(value, (int, np.integer)) or value < lo:
                 raise CampaignError(f"{name} must be an integer >= {lo}, got {value!r}")
+        if self.runs > MAX_RUNS:
+            raise CampaignError(f"runs must be at most {MAX_RUNS:,} per campaign, got "
+                                f"{self.runs:,}; split the study into campaigns of other seeds")
+        steps = max(1, round(self.scenario.duration_s / CONTROL_PERIOD_S))
+        if min(self.chunk_size, self.runs) * steps > MAX_CHUNK_STEPS:
+            raise CampaignError(
+                f"a chunk of {min(self.chunk_size, self.runs)} runs x {steps} steps does not fit "
+                f"the limit of {MAX_CHUNK_STEPS:,} steps per chunk (its logs are held in "
+                f"memory); use a chunk size of at most {max(1, MAX_CHUNK_STEPS // steps)}")
         try:  # the manifest is plain JSON: no NaN or Infinity in it
             json.dumps(self.scenario.to_dict(), allow_nan=False)
         except ValueError:

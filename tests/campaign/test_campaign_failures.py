@@ -97,6 +97,31 @@ def test_retry_failed_needs_resume_and_workers_must_be_positive(tmp_path: Path, 
     assert not (tmp_path / "mc").exists()
 
 
+def test_run_counts_and_chunks_that_cannot_finish_are_refused_with_the_limit(
+        tmp_path: Path, capsys) -> None:
+    import time
+
+    from testbed.campaign.spec import MAX_CHUNK_STEPS, MAX_RUNS
+
+    scenario = SPEC.scenario
+    start = time.perf_counter()
+    with pytest.raises(CampaignError, match="runs must be at most 1,000,000 per campaign"):
+        CampaignSpec(scenario, ("pd",), 10**12, chunk_size=4)  # no seeds are drawn first
+    assert time.perf_counter() - start < 1.0
+    CampaignSpec(scenario, ("pd",), MAX_RUNS, chunk_size=4)  # the limit itself is allowed
+    steps = round(scenario.duration_s / 1e-3)
+    most = MAX_CHUNK_STEPS // steps
+    CampaignSpec(scenario, ("pd",), 2 * most, chunk_size=most)
+    with pytest.raises(CampaignError, match=f"use a chunk size of at most {most}"):
+        CampaignSpec(scenario, ("pd",), 2 * most, chunk_size=most + 1)
+    out = tmp_path / "mc"
+    status = cli_main(["montecarlo", "--out", str(out), "--runs", "10000000", "--controllers",
+                       "pd", "--scenario", "paper"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and "at most 1,000,000" in err[0], err
+    assert not out.exists()
+
+
 def test_a_controller_that_cannot_be_built_gives_failure_rows(tmp_path: Path) -> None:
     bad = tmp_path / "bad"
     shutil.copy(SYNTHESIZED_DIR / "hinf.npz", bad.with_suffix(".npz"))

@@ -101,6 +101,7 @@ def test_the_written_toml_replays_the_reported_objective_exactly(tmp_path, capsy
 
 @pytest.mark.parametrize("argv, message", [
     (["--budget", "0"], "budget must be an integer >= 1"),
+    (["--budget", "100000001"], "budget must be at most 100,000 simulations"),
     (["--budget", "5", "--objective", "speed"], "unknown objective 'speed'"),
     (["--budget", "5", "--optimizer", "pso"], "unknown optimizer 'pso'"),
 ])

@@ -59,10 +59,11 @@ class SearchSettings:
                 f"need 0 < resolution <= step and 0 <= lower < upper [m], got resolution "
                 f"{self.resolution_m}, step {self.step_m}, range [{self.lower_m}, "
                 f"{self.upper_m}]")
-        for name in ("block_runs", "max_blocks", "search_runs", "min_hits"):
+        for name, most in (("block_runs", 100_000), ("max_blocks", 100),
+                           ("search_runs", 100_000), ("min_hits", 100_000)):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise TestbedError(f"{name} must be an integer >= 1, got {value!r}")
+            if not isinstance(value, int) or not 1 <= value <= most:
+                raise TestbedError(f"{name} must be an integer in [1, {most:,}], got {value!r}")
 
 
 @dataclass(frozen=True)

@@ -107,6 +107,8 @@ def test_bad_settings_are_refused() -> None:
         SearchSettings(resolution_m=0.01, step_m=0.005)
     with pytest.raises(TestbedError, match="block_runs must be an integer"):
         SearchSettings(block_runs=0)
+    with pytest.raises(TestbedError, match=r"max_blocks must be an integer in \[1, 100\]"):
+        SearchSettings(max_blocks=10**9)
 
 
 def test_two_seed_sets_give_the_same_knob_on_the_closed_form() -> None:
