@@ -38,6 +38,7 @@ from testbed.media.render import VideoInfo, VideoRecorder, configure_ffmpeg, rec
 from testbed.runner import simulate
 from testbed.runner.log import RunResult
 from testbed.runner.plant import compile_scene
+from testbed.names import plain_name
 from testbed.scenarios import Scenario
 
 #: The controllers of the side-by-side video (Figs. 4-6).
@@ -120,7 +121,8 @@ def record_controllers(scenario: Scenario, names: Sequence[str], out_dir: str | 
     Frames follow :mod:`testbed.media.render`'s rule: ceil(N / stride) for N control steps.
     """
     out = Path(out_dir)
-    return {name: record_run(scenario, name, seed, out / f"{scenario.name}_{name}.mp4",
+    return {name: record_run(scenario, name, seed,
+                             out / plain_name(f"{scenario.name}_{name}.mp4", "run.mp4"),
                              fps=fps, size=size) for name in names}
 
 

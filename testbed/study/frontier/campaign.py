@@ -20,6 +20,7 @@ from typing import Any
 
 from testbed.campaign.manifest import load_manifest
 from testbed.campaign.run import MANIFEST, CampaignSpec, LocalExecutor, read_results, run_campaign
+from testbed.names import plain_name
 from testbed.scenarios import Scenario
 
 #: Subfolder of the frontier's output folder holding one campaign per point.
@@ -32,9 +33,8 @@ def point_name(name: str, margin: float) -> str:
 
 
 def point_folder(out: str | Path, name: str, margin: float) -> Path:
-    """``OUT/points/NAME@M`` (characters other than letters, digits and ``._@-`` as ``_``)."""
-    safe = "".join(c if c.isalnum() or c in "._@-" else "_" for c in point_name(name, margin))
-    return Path(out) / POINTS_DIR / safe
+    """``OUT/points/NAME@M``, one plain name (:func:`testbed.names.plain_name`)."""
+    return Path(out) / POINTS_DIR / plain_name(point_name(name, margin))
 
 
 def point_rows(out: str | Path, scenario: Scenario, name: str, margin: float, runs: int,

@@ -37,6 +37,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from testbed.errors import ReproduceError
+from testbed.names import plain_name
 from testbed.scenarios import Scenario
 from testbed.study.report import write_report
 from testbed.study.report.layout import ROOT
@@ -165,7 +166,8 @@ def _videos(rep: Reproduction) -> dict[str, Any]:
                             "render_ms_median": info.render_ms_median}
     names = tuple(n for n in SIDE_BY_SIDE if n in rep.controllers)
     if names:
-        side = record_side_by_side(rep.scenario, out / f"{rep.scenario.name}_side_by_side.mp4",
+        side = record_side_by_side(rep.scenario, out / plain_name(
+            f"{rep.scenario.name}_side_by_side.mp4"),
                                    names, seed=cfg.seed, fps=cfg.video_fps, size=cfg.video_size)
         rep.videos["side_by_side"] = {
             "path": str(side.path.relative_to(cfg.out)), "names": list(side.names),

@@ -29,6 +29,7 @@ import sys
 from pathlib import Path
 
 from testbed.errors import ReproduceError
+from testbed.names import plain_name
 from testbed.study.falsify.search import falsify
 from testbed.study.falsify.store import write_falsify
 from testbed.study.frontier.matched.figure import figure as matched_figure
@@ -60,7 +61,8 @@ def falsification_stage(rep: Reproduction) -> None:
     rep.falsification = []
     for name in (n for n in FALSIFIED if n in rep.controllers):
         result = falsify(rep.scenario, name, budget=budget, seed=cfg.seed)
-        rep.falsification.append(write_falsify(result, cfg.out / FALSIFICATION / name))
+        folder = cfg.out / FALSIFICATION / plain_name(name)
+        rep.falsification.append(write_falsify(result, folder))
 
 
 def campaign_minima(rep: Reproduction) -> dict[str, float]:

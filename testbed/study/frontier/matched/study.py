@@ -32,6 +32,7 @@ import numpy as np
 from controllers.knobs import knob_name, margin_of
 from controllers.registry import make_controller
 from testbed.campaign.pins import code_pin
+from testbed.names import plain_name
 from testbed.scenarios import Scenario
 from testbed.study.frontier.campaign import point_rows
 from testbed.study.frontier.ideal import (
@@ -99,7 +100,7 @@ def _design(out: Path, scenario: Scenario, name: str, settings: SearchSettings,
             ) -> dict[str, Any]:
     controller = make_controller(name)
     start = margin_of(controller)
-    runner = PointRuns(out / "search" / name, name, workers=workers, warn=warn)
+    runner = PointRuns(out / "search" / plain_name(name), name, workers=workers, warn=warn)
     begin = SEARCH_START_M.get(name, start if start is not None else 0.02)
     matched = search_knob(runner, windowed(scenario), begin, settings)
     row: dict[str, Any] = {"controller": name, "role": ROLES.get(name, ""),
