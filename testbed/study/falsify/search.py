@@ -98,8 +98,7 @@ def cost_of(metrics: dict[str, Any], objective: str) -> tuple[float | None, floa
     return float(value), sign * float(value)
 
 
-#: Most simulations of one search (its evaluations are all kept, in memory and on disk).
-MAX_BUDGET = 100_000
+MAX_BUDGET = 100_000  #: Most simulations of one search (each is kept, in memory and on disk).
 
 
 def check_arguments(budget: int, objective: str, optimizer: str) -> None:
@@ -107,8 +106,7 @@ def check_arguments(budget: int, objective: str, optimizer: str) -> None:
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
         raise TestbedError(f"budget must be an integer >= 1 simulation, got {budget!r}")
     if budget > MAX_BUDGET:
-        raise TestbedError(f"budget must be at most {MAX_BUDGET:,} simulations (every one is "
-                           f"kept in memory and in falsify.json), got {budget:,}")
+        raise TestbedError(f"budget must be at most {MAX_BUDGET:,} simulations, got {budget:,}")
     if objective not in OBJECTIVES:
         raise TestbedError(f"unknown objective {objective!r}; valid: {', '.join(OBJECTIVES)}")
     if optimizer not in OPTIMIZERS:
