@@ -9,7 +9,7 @@ import pytest
 
 from conftest import shortened
 from testbed.media.videos import record_controllers
-from testbed.names import plain_name
+from testbed.scenarios.names import plain_name
 from testbed.study.frontier.campaign import point_folder
 
 HOSTILE = ["../../escape", "/etc/passwd", "..", ".", "a/../../b", "C:\\Windows\\x", "~/x",

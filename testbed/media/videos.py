@@ -38,8 +38,8 @@ from testbed.media.render import VideoInfo, VideoRecorder, configure_ffmpeg, rec
 from testbed.runner import simulate
 from testbed.runner.log import RunResult
 from testbed.runner.plant import compile_scene
-from testbed.names import plain_name
 from testbed.scenarios import Scenario
+from testbed.scenarios.names import plain_name
 
 #: The controllers of the side-by-side video (Figs. 4-6).
 SIDE_BY_SIDE: tuple[str, ...] = ("dsa_mu", "mu_cbf", "mu")

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import pytest
 
+from testbed.campaign import signals as fileset
+from testbed.campaign.signals import RUN_ID_FILE, check_together, read_run_id, write_together
 from testbed.cli import main
 from testbed.errors import TestbedError
-from testbed.study import fileset
 from testbed.study.falsify.store import FALSIFY_MD, WORST_TOML, load_results
-from testbed.study.fileset import RUN_ID_FILE, check_together, read_run_id, write_together
 
 
 def _texts(run: str) -> dict:

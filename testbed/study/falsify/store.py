@@ -15,15 +15,14 @@ import re
 from pathlib import Path
 from typing import Any
 
+from testbed.campaign.manifest import json_text
 from testbed.campaign.pins import code_pin
-
+from testbed.campaign.signals import check_together, write_together
 from testbed.study.falsify.figure import convergence_figure
 from testbed.study.falsify.search import OBJECTIVES, FalsifyResult
 from testbed.study.falsify.space import check_replayable, scenario_toml
 from testbed.study.falsify.summary import markdown
 from testbed.study.falsify.trace import running_worst, write_trace_csv
-from testbed.study.fileset import check_together, write_together
-from testbed.study.frontier.matched.files import finite
 
 WORST_TOML, FALSIFY_JSON, TRACE_CSV = "worst.toml", "falsify.json", "trace.csv"
 CONVERGENCE_PNG, FALSIFY_MD = "convergence.png", "falsify.md"
@@ -84,7 +83,7 @@ def falsify_run_id(data: dict[str, Any]) -> str:
 def write_falsify(result: FalsifyResult, out: str | Path) -> dict[str, Any]:
     """Write every file of a search into ``out`` as one set; returns the JSON data.
 
-    The files are replaced together (:func:`testbed.study.fileset.write_together`): an
+    The files are replaced together (:func:`testbed.campaign.signals.write_together`): an
     interrupted rewrite leaves the previous search's files, never a mix. Each names the run.
     """
     out = Path(out)
@@ -96,7 +95,7 @@ def write_falsify(result: FalsifyResult, out: str | Path) -> dict[str, Any]:
         f"{result.seed}, {len(result.search)} simulations): {data['metric']} = "
         f"{result.replay_objective!r}", f"Replay: {data['replay_command']}", f"Run id: {rid}"])
     check_replayable(result.worst_scenario, text)
-    body = json.dumps(finite(data), indent=1, allow_nan=False) + "\n"
+    body = json_text(data, indent=1)  # non-finite numbers as null, named under "nonfinite"
     write_together(out, {
         WORST_TOML: lambda p: p.write_text(text, encoding="utf-8"),
         FALSIFY_JSON: lambda p: p.write_text(body, encoding="utf-8"),

@@ -20,8 +20,8 @@ from typing import Any
 
 from testbed.campaign.manifest import load_manifest
 from testbed.campaign.run import MANIFEST, CampaignSpec, LocalExecutor, read_results, run_campaign
-from testbed.names import plain_name
 from testbed.scenarios import Scenario
+from testbed.scenarios.names import plain_name
 
 #: Subfolder of the frontier's output folder holding one campaign per point.
 POINTS_DIR = "points"
@@ -33,7 +33,7 @@ def point_name(name: str, margin: float) -> str:
 
 
 def point_folder(out: str | Path, name: str, margin: float) -> Path:
-    """``OUT/points/NAME@M``, one plain name (:func:`testbed.names.plain_name`)."""
+    """``OUT/points/NAME@M``, one plain name (:func:`testbed.scenarios.names.plain_name`)."""
     return Path(out) / POINTS_DIR / plain_name(point_name(name, margin))
 
 

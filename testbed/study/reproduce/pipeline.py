@@ -37,8 +37,8 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from testbed.errors import ReproduceError
-from testbed.names import plain_name
 from testbed.scenarios import Scenario
+from testbed.scenarios.names import plain_name
 from testbed.study.report import write_report
 from testbed.study.report.layout import ROOT
 from testbed.study.reproduce.reproduction import (

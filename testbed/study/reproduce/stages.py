@@ -29,7 +29,7 @@ import sys
 from pathlib import Path
 
 from testbed.errors import ReproduceError
-from testbed.names import plain_name
+from testbed.scenarios.names import plain_name
 from testbed.study.falsify.search import falsify
 from testbed.study.falsify.store import write_falsify
 from testbed.study.frontier.matched.figure import figure as matched_figure

@@ -1,9 +1,10 @@
 """The matched study's files: ``matched.json``, ``matched.md`` and the figure, as one set.
 
-They are replaced together (:func:`testbed.study.fileset.write_together`), so an
+They are replaced together (:func:`testbed.campaign.signals.write_together`), so an
 interrupted write leaves the previous set; every file names the run it belongs to
-(``run_id``: the study's code pin and settings, hashed). Non-finite numbers are written as JSON null (an estimate with no interval has
-``upper`` null and says why in its ``note``).
+(``run_id``: the study's code pin and settings, hashed). Non-finite numbers are written as
+JSON null and named under ``"nonfinite"`` (an estimate with no interval has ``upper`` null
+and says why in its ``note``).
 """
 
 from __future__ import annotations
@@ -14,10 +15,11 @@ import re
 from pathlib import Path
 from typing import Any
 
+from testbed.campaign.manifest import json_text
+from testbed.campaign.signals import check_together, write_together
 from testbed.errors import TestbedError
 from testbed.scenarios import Scenario
 from testbed.study import fmt
-from testbed.study.fileset import check_together, finite, write_together
 from testbed.study.frontier.matched.figure import figure
 from testbed.study.frontier.matched.tables import markdown
 
@@ -35,10 +37,10 @@ def run_id(data: dict[str, Any]) -> str:
 def write(data: dict[str, Any], out: str | Path) -> dict[str, Path]:
     """Write the study's files into ``out`` (created) as one set; their paths by name."""
     data = {**data, "run_id": run_id(data)}
-    text = json.dumps(finite(data), indent=2, allow_nan=False, default=fmt.jsonable)
+    text = json_text(json.loads(json.dumps(data, default=fmt.jsonable)))  # NaN, inf: null
     md = markdown(data) + f"\n\nRun id: `{data['run_id']}`.\n"
     paths = write_together(out, {
-        "matched.json": lambda p: p.write_text(text + "\n", encoding="utf-8"),
+        "matched.json": lambda p: p.write_text(text, encoding="utf-8"),
         "matched.md": lambda p: p.write_text(md, encoding="utf-8"),
         "matched.png": lambda p: figure(data, p),
         "matched.svg": lambda p: None,  # written beside the PNG by ``figure``

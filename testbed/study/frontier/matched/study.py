@@ -32,8 +32,8 @@ import numpy as np
 from controllers.knobs import knob_name, margin_of
 from controllers.registry import make_controller
 from testbed.campaign.pins import code_pin
-from testbed.names import plain_name
 from testbed.scenarios import Scenario
+from testbed.scenarios.names import plain_name
 from testbed.study.frontier.campaign import point_rows
 from testbed.study.frontier.ideal import (
     campaign_seeds,
@@ -104,7 +104,8 @@ def _design(out: Path, scenario: Scenario, name: str, settings: SearchSettings,
     begin = SEARCH_START_M.get(name, start if start is not None else 0.02)
     matched = search_knob(runner, windowed(scenario), begin, settings)
     row: dict[str, Any] = {"controller": name, "role": ROLES.get(name, ""),
-                           "knob": knob_name(controller), "registry_knob_m": start, "search_start_m": begin,
+                           "knob": knob_name(controller), "registry_knob_m": start,
+                           "search_start_m": begin,
                            "margin_m": matched.margin_m, "search": matched.as_dict()}
     row["tracking"] = None if matched.margin_m is None else tracking(
         out / "tracking", scenario, name, matched.margin_m, tracking_runs, settings.seed,
