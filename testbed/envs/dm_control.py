@@ -137,10 +137,15 @@ class ArmTrackingTask(base.Task):
         Raises
         ------
         ControllerError
-            If the action is not 3 finite numbers.
+            If the action is not 3 finite real numbers (a complex, bool, string or object
+            array is refused, never cast).
 
         """
-        action = np.asarray(getattr(action, "continuous_actions", action), dtype=np.float64)
+        raw = np.asarray(getattr(action, "continuous_actions", action))
+        if raw.dtype.kind not in "iuf":  # complex, bool, str, object: never cast silently
+            raise ControllerError(f"{ACTION_NAMES[self.level]} must be 3 finite real numbers "
+                                  f"(joint1..3), got {action!r} (dtype {raw.dtype})")
+        action = raw.astype(np.float64)
         if action.shape != (3,) or not np.all(np.isfinite(action)):
             raise ControllerError(
                 f"{ACTION_NAMES[self.level]} must be 3 finite numbers (joint1..3), got {action!r}"

@@ -213,6 +213,20 @@ def test_bad_action_shape() -> None:
         env.step(np.array([0.0, np.nan, 0.0]))
 
 
+@pytest.mark.parametrize("action", [
+    np.array([0.1 + 0.5j, 0.0, 0.0]), [1j, 0, 0], np.array([True, False, True]),
+    ["0.1", "0", "0"], np.array([None, 0.0, 0.0], dtype=object),
+], ids=["complex", "complex-list", "bool", "str", "object"])
+def test_an_action_that_is_not_real_numbers_is_refused_not_cast(action) -> None:
+    env = testbed_env.load("nominal")
+    env.reset()
+    before = env.physics.data.qpos.copy()
+    with pytest.raises(ControllerError, match="3 finite real numbers"):
+        env.step(action)
+    np.testing.assert_array_equal(env.physics.data.qpos, before)  # nothing was stepped
+    env.step(np.zeros(3, dtype=np.int64))  # integers are real numbers: accepted
+
+
 class DmEnvConformanceTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
     """dm_env's own conformance checks, with an action sequence that ends an episode."""
 
