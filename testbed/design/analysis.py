@@ -32,6 +32,7 @@ from controllers.registry import SYNTHESIZED_DIR
 from controllers.robust.mu.mussv import mussv
 from controllers.robust.statespace.freqresp import freqresp_batch
 from controllers.robust.statespace.hygiene import hinf_norm
+from testbed.design.certificates import ROLES, as_dict, certificate
 from testbed.design.stored import load_analysis
 from testbed.design.velocity.designs import DESIGNS
 
@@ -120,7 +121,7 @@ def safety_margin_prediction(name: str, depth_m: float, arc_s: float,
 
 
 def robustness(names: tuple[str, ...] = DESIGNS, directory: Path = SYNTHESIZED_DIR,
-               measure: bool = True) -> dict[str, Any]:
+               measure: bool = True, certify: bool = True) -> dict[str, Any]:
     """Table III, Fig. 8 and the safety-margin prediction of every design in ``names``.
 
     Parameters
@@ -131,13 +132,17 @@ def robustness(names: tuple[str, ...] = DESIGNS, directory: Path = SYNTHESIZED_D
         Where the designs are stored.
     measure : bool
         Also simulate each design on ``paper``, seed 0, for the measured min h [m].
+    certify : bool
+        Also give each safety-aware design's certificates against frozen and time-varying
+        blocks (:mod:`testbed.design.certificates`, constant D on the time-varying blocks).
 
     Returns
     -------
     dict
         ``omega`` (the frequency grid [rad/s]), ``designs`` (one row per design: the
         :func:`design_robustness` and :func:`common_robustness` entries, its
-        ``safety_prediction`` where it has a safety input, ``measured_min_h_m``),
+        ``safety_prediction`` where it has a safety input, ``measured_min_h_m``,
+        ``certificate`` where it has block roles: :func:`~testbed.design.certificates.as_dict`),
         ``paper_table_iii`` and ``obstacle_arc_s`` (time the reference spends inside the
         barrier [s]). The study writes it (:func:`testbed.study.robustness.analyze`).
 
@@ -157,6 +162,8 @@ def robustness(names: tuple[str, ...] = DESIGNS, directory: Path = SYNTHESIZED_D
         pred = safety_margin_prediction(name, scenario.obstacle.intrusion_m, arc_s, directory)
         if pred:
             row["safety_prediction"] = pred
+        if certify and name in ROLES:
+            row["certificate"] = as_dict(certificate(name, directory, every_constant=False))
         if measure:
             from controllers.registry import make_controller
             from testbed.runner import simulate

@@ -161,6 +161,21 @@ def certificates(names: tuple[str, ...] | None = None, directory: Path = SYNTHES
     return [certificate(n, root, every_constant) for n in (names or found)]
 
 
+def as_dict(c: Certificate) -> dict[str, object]:
+    """Plain data of a certificate (its roles as block names and the time-varying rows)."""
+    data = {k: v for k, v in vars(c).items() if k != "roles"}
+    return {**data, "blocks": list(c.roles.names), "time_varying": list(c.roles.time_varying),
+            "verdict_rs": c.verdict_rs, "verdict_rp": c.verdict_rp}
+
+
+def from_dict(data: dict[str, object]) -> Certificate:
+    """:func:`as_dict` read back."""
+    fields = {k: v for k, v in data.items()
+              if k not in ("blocks", "time_varying", "verdict_rs", "verdict_rp")}
+    roles = BlockRoles(tuple(data["blocks"]), tuple(data["time_varying"]))  # type: ignore[arg-type]
+    return Certificate(roles=roles, **fields)  # type: ignore[arg-type]
+
+
 def markdown_table(certs: list[Certificate]) -> str:
     """The table of docs/formulation.md, "What each certificate covers"."""
     head = ("| design | blocks (time-varying in bold) | LTI mu (RS) | TV RS | TV RP "

@@ -65,3 +65,21 @@ def test_dsa_mu_tv_is_certified_against_time_varying_blocks() -> None:
     assert fresh.tv_rs == pytest.approx(recorded["tv_rs"], rel=1e-4)
     assert fresh.tv_rp == pytest.approx(recorded["tv_rp"], rel=1e-4)
     assert fresh.tv_rs < 1.0 and recorded["every_rs"] < 1.0
+
+
+def test_the_robustness_report_states_both_certificates(task: Certificate) -> None:
+    """robustness.md: the LTI mu of Table III and, beside it, the time-varying bounds."""
+    from testbed.design.certificates import as_dict, from_dict
+    from testbed.study.robustness.tables import markdown
+
+    data = as_dict(task)
+    assert from_dict(data) == task
+    row = {"design": "dsa_mu_task", "hinf_norm_Tzw": 1.0, "mu_upper_peak": task.lti_mu,
+           "mu_lower_peak": 0.9, "rs_mu_peak": task.lti_rs, "robust_stability": True,
+           "common_mu_peak": None, "common_rs_mu_peak": None, "certificate": data}
+    text = markdown([row], 0.9)
+    assert "## What each certificate covers" in text
+    assert "frozen (LTI) blocks only" in text
+    assert f"| {task.tv_rs:.4f} | {task.tv_rp:.4f} |" in text and "RS certified, RP not" in text
+    assert "## What each certificate covers" not in markdown([{**row, "certificate": None}],
+                                                              0.9)

@@ -34,7 +34,8 @@ def analyze(out_dir: str | Path, names: tuple[str, ...] = DESIGNS,
     directory : Path
         Where the designs are stored.
     measure : bool
-        Also simulate each design on ``paper``, seed 0, for the measured min h [m].
+        Also simulate each design on ``paper``, seed 0, for the measured min h [m], and give
+        the safety-aware designs' certificates (LTI and time-varying; about 30 s).
 
     Returns
     -------
@@ -44,7 +45,7 @@ def analyze(out_dir: str | Path, names: tuple[str, ...] = DESIGNS,
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    result = robustness(names, directory, measure)
+    result = robustness(names, directory, measure, certify=measure)
     (out / ROBUSTNESS_JSON).write_text(json.dumps(result, indent=1) + "\n")
     (out / ROBUSTNESS_MD).write_text(markdown(result["designs"], result["obstacle_arc_s"]))
     mu_bounds_figure(result["designs"], result["omega"], out / MU_BOUNDS_PNG)

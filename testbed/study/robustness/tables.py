@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from testbed.design.analysis import PAPER_TABLE_III
+from testbed.design.certificates import from_dict, markdown_table
 from testbed.study import fmt
 
 #: A cell the analysis has no value for (robust stability of a design without uncertainty).
@@ -25,6 +26,19 @@ _INTRO = [
     "| design | norm T_zw (ours) | norm T_zw (paper) | mu upper | mu lower | mu (paper) "
     "| RS mu | robust stability | common mu | common RS mu |",
     "|---|---|---|---|---|---|---|---|---|---|",
+]
+
+
+_CERTIFICATES = [
+    "## What each certificate covers",
+    "",
+    "`mu upper` above is the LTI certificate: frequency-dependent D scales, valid against",
+    "frozen (LTI) blocks only. The safety activation (theta switching 0/1, the normal n turning",
+    "along the arc) and the Jacobian error vary in time, so the certificate that covers them is",
+    "the scaled small-gain bound with constant D on those blocks (bold) and frequency-dependent",
+    "D on the parametric ones (`testbed/design/certificates.py`). Below 1: certified against",
+    "that time variation; at or above 1 the sufficient test fails (not a proof of instability).",
+    "",
 ]
 
 
@@ -79,6 +93,9 @@ def markdown(rows: list[dict[str, Any]], arc_s: float) -> str:
     """
     lines = [*_INTRO, *(_table_iii_row(r) for r in rows),
              "", "Paper, cascaded mu-CBF: norm 0.96, mu 0.74, robust stability yes.", ""]
+    certs = [from_dict(r["certificate"]) for r in rows if r.get("certificate")]
+    if certs:
+        lines += [*_CERTIFICATES, markdown_table(certs), ""]
     preds = [r for r in rows if "safety_prediction" in r]
     if preds:
         lines += _prediction_lines(preds, arc_s)
