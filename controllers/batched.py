@@ -48,6 +48,9 @@ class BatchPolicy(abc.ABC):
     diagnostics: tuple[str, ...] = ()
     #: What ``safety_active`` marks ("" when it is not reported).
     safety_kind: str = ""
+    #: The controller the policy was made from, which its runs' records name (knob, design;
+    #: :mod:`testbed.runner.provenance`); None for commands from outside (the Gymnasium env).
+    template: Controller | None = None
 
     def reset(self, contexts: Sequence[ControllerContext]) -> None:
         """Start N runs; ``contexts[i]`` is run i's (all share one reference)."""
@@ -94,7 +97,7 @@ class LoopedPolicy(BatchPolicy):
 
     def __init__(self, controllers: Sequence[Controller]) -> None:
         self._ctrls = list(controllers)
-        first = self._ctrls[0]
+        first = self.template = self._ctrls[0]
         self.name, self.command_level = first.name, first.command_level
         if any(c.diagnostics != first.diagnostics for c in self._ctrls):
             raise ControllerError(f"{self.name}: the looped controllers report different "
@@ -146,7 +149,9 @@ def batched_policy(controller: Controller, n: int, *, nthread: int = 0,
     """
     form = type(controller).__dict__.get("batched") if vectorize else None
     if form is not None:
-        return form(controller, n, nthread)
+        policy: BatchPolicy = form(controller, n, nthread)
+        policy.template = controller
+        return policy
     make = copies(controller)
     return LoopedPolicy([make() for _ in range(n)])
 

@@ -81,10 +81,14 @@ CPU_KEYS = frozenset({"cpu_ms_mean", "cpu_ms_p95", "cpu_ms_max"})
 
 
 def campaign_rows(out) -> list[dict]:
-    """A campaign's stored rows without the wall-clock metrics (for equality checks)."""
+    """A campaign's stored rows without the wall-clock metrics (for equality checks).
+
+    ``code_version`` goes too: it is the sources' hash as each process first read them, so two
+    processes differ in it while the tree is edited (tests/runner/test_provenance.py checks it).
+    """
     from testbed.campaign import read_results
 
-    return [{k: v for k, v in r.items() if k not in CPU_KEYS}
+    return [{k: v for k, v in r.items() if k not in CPU_KEYS | {"code_version"}}
             for r in read_results(out).to_pylist()]
 
 

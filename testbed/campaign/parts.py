@@ -34,6 +34,8 @@ _TYPES: dict[str, pa.DataType] = {
     "controller": pa.string(), "command_level": pa.string(), "failure": pa.string(),
     "collision": pa.bool_(), "safety_violation": pa.bool_(), "diverged": pa.bool_(),
     "mass_scale": pa.list_(pa.float64()), "inertia_scale": pa.list_(pa.float64()),
+    "knob": pa.string(), "knob_m": pa.float64(), "label": pa.string(), "regime": pa.string(),
+    "design_regime": pa.string(), "robot": pa.string(), "code_version": pa.string(),
 }
 
 

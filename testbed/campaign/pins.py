@@ -17,16 +17,17 @@ from any working directory) and refuses, naming the change, when one differs.
 from __future__ import annotations
 
 import hashlib
-import importlib.metadata
 import json
 import sys
 from pathlib import Path
 from typing import Any
 
+from testbed.runner.provenance import PACKAGE, package_version, source_sha256
 from testbed.scenarios import Scenario
 
-#: Distribution whose version is part of a registered controller's pin.
-PACKAGE = "dsamu-testbed"
+__all__ = ["MISSING", "PACKAGE", "code_pin", "controller_pin", "describe_changes",
+           "is_file_controller", "make_pins", "package_version", "repin", "sha256_file",
+           "sha256_json", "source", "stored_files"]
 MISSING = "missing"
 #: Paths opened while :func:`stored_files` builds a controller (None: not tracing).
 _opened: list[str] | None = None
@@ -83,30 +84,15 @@ def sha256_json(data: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def package_version() -> str:
-    """Installed version of the testbed (``"unknown"`` when it is not installed)."""
-    try:
-        return importlib.metadata.version(PACKAGE)
-    except importlib.metadata.PackageNotFoundError:
-        return "unknown"
-
-
 def code_pin() -> dict[str, str]:
     """The code that runs: the package version and a sha256 of its Python sources.
 
     The hash covers every ``.py`` file of the ``testbed`` and ``controllers`` packages as
-    loaded, each with its path relative to the package, in sorted order.
+    loaded, each with its path relative to the package, in sorted order
+    (:func:`testbed.runner.provenance.source_sha256`, whose first 12 digits every run's
+    ``code_version`` carries).
     """
-    import controllers
-
-    digest = hashlib.sha256()
-    roots = {"testbed": Path(__file__).resolve().parents[1],
-             "controllers": Path(controllers.__file__).resolve().parent}
-    for package, root in roots.items():
-        for path in sorted(root.rglob("*.py")):
-            digest.update(f"{package}/{path.relative_to(root).as_posix()}\n".encode())
-            digest.update(path.read_bytes())
-    return {"version": package_version(), "source_sha256": digest.hexdigest()}
+    return {"version": package_version(), "source_sha256": source_sha256()}
 
 
 def is_file_controller(name: str) -> bool:

@@ -123,7 +123,8 @@ def _run_locked(out: Path, spec: CampaignSpec | None, resume: bool, retry_failed
     stored = total - sum(len(c.runs) for c in todo if c.name not in plan.stored)
     report = CampaignReport(spec, 0, stored, 0, retried)
     bar = tqdm(total=total, initial=stored - retried, unit="run", disable=not progress,
-               smoothing=0.1, desc=f"{spec.scenario.name}")
+               smoothing=0.1, desc=f"{spec.scenario.name}, all {len(spec.controllers)} "
+               "controllers")  # one bar, its ETA the whole campaign's
     try:
         with interrupts() as guard:
             store = _Store(out, plan, report, bar, guard, on_chunk)
@@ -142,6 +143,10 @@ class _Store:
         self.guard, self.on_chunk = guard, on_chunk
 
     def __call__(self, chunk: Chunk, rows: list[dict[str, Any]]) -> None:
+        from testbed.runner.provenance import code_version
+
+        for row in rows:  # the code this process runs, one version for every chunk it stores
+            row["code_version"] = code_version()
         old = self.plan.stored.get(chunk.name)
         if old is not None:  # re-run failed runs: replace their rows in the stored chunk
             new = {r["run"]: r for r in rows}

@@ -20,7 +20,7 @@ import numpy as np
 #: Columns of the printed summary: key, header, scale (None: a count "k/N" of the stored runs).
 _COLUMNS: tuple[tuple[str, str, float | None], ...] = (
     ("failed", "failed", None), ("diverged", "diverged", None),
-    ("collisions", "collision", None), ("safety_violations", "h<0", None),
+    ("safety_violations", "violation", None), ("collisions", "collision", None),
     ("successes", "success", None),
     ("rmse_mean_m", "RMSE [mm]", 1e3), ("rmse_std_m", "std [mm]", 1e3),
     ("rmse_p2_5_m", "p2.5 [mm]", 1e3), ("rmse_p97_5_m", "p97.5 [mm]", 1e3),
@@ -172,6 +172,11 @@ def _cell(stats: dict[str, Any], key: str, scale: float | None) -> str:
     return f"{value * scale:.4g}"
 
 
+#: What the "success" column counts (the safety vocabulary of :mod:`testbed.runner.safety`).
+SUCCESS_NOTE = ("success: a completed run with no violation (h < 0 at the true obstacle) and no "
+                "collision (clearance < 0)")
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     """Plain-text table of :func:`summarize` output."""
     header = ["controller"] + [h for _, h, _ in _COLUMNS]
@@ -185,7 +190,7 @@ def format_summary(summary: dict[str, Any]) -> str:
     failed = {n: s["failed"] for n, s in summary["controllers"].items() if s["failed"]}
     title = f"scenario {summary['scenario']}, {summary['runs']} runs per controller"
     notes = ["counts are k/N over every stored run; RMSE, clearance and CPU over the completed "
-             "runs only (failed and diverged runs excluded)"]
+             "runs only (failed and diverged runs excluded)", SUCCESS_NOTE]
     running = summary.get("running")
     after = " once the campaign has ended" if running is not None else ""
     if failed:

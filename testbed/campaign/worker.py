@@ -39,10 +39,13 @@ def failure_row(scenario: Scenario, controller: str, seed: int, reason: str) -> 
 
     """
     from testbed.runner.metrics import REQUIRED_KEYS
+    from testbed.runner.provenance import ROBOT, code_version
+    from testbed.scenarios.regime import regime_name
 
     row: dict[str, Any] = dict.fromkeys(REQUIRED_KEYS)
     row.update(scenario=scenario.name, controller=controller, seed=int(seed), failure=reason,
-               diverged=False, collision=None, safety_violation=None)
+               diverged=False, collision=None, safety_violation=None, label=controller,
+               regime=regime_name(scenario), robot=ROBOT, code_version=code_version())
     return row
 
 
@@ -89,7 +92,8 @@ def run_chunk(chunk: Chunk, nthread: int = 1) -> list[dict[str, Any]]:
     Returns
     -------
     list of dict
-        One metrics row per run, with ``run``, ``chunk`` and ``controller`` set.
+        One metrics row per run, with ``run``, ``chunk`` and ``controller`` set, and the
+        provenance of :mod:`testbed.runner.provenance` (``label``: ``controller@knob``).
 
     Raises
     ------
@@ -112,6 +116,9 @@ def run_chunk(chunk: Chunk, nthread: int = 1) -> list[dict[str, Any]]:
             rows = batch_metrics(chunk.scenario, template, chunk.seeds, nthread=nthread)
         except Exception:  # noqa: BLE001 - one run raised: run seed by seed, failures as rows
             rows = [run_one(chunk.scenario, target, s, nthread) for s in chunk.seeds]
+    from testbed.runner.provenance import label
+
     for run, row in zip(chunk.runs, rows, strict=True):
-        row.update(run=run, chunk=chunk.index, controller=chunk.controller)
+        row.update(run=run, chunk=chunk.index, controller=chunk.controller,
+                   label=label(chunk.controller, row.get("knob_m")))
     return rows

@@ -33,6 +33,7 @@ from testbed.cli import (
     synthesize,
     violation,
 )
+from testbed.cli.arguments import HelpFormatter
 from testbed.errors import TestbedError
 
 #: The subcommand modules, in the order ``--help`` lists them.
@@ -47,6 +48,8 @@ def parser() -> argparse.ArgumentParser:
     for module in COMMANDS:
         module.add_command(sub)
     regimes.force_option(sub.choices["montecarlo"])
+    for command in sub.choices.values():  # examples kept as written, every default stated
+        command.formatter_class = HelpFormatter
     return top
 
 

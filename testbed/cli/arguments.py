@@ -94,3 +94,31 @@ def resolve(args: argparse.Namespace) -> Any:
     from testbed.scenarios.resolve import resolve_scenario
 
     return resolve_scenario(args.scenario, args.scenario_file, args.set)
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Every subcommand's ``--help``: the examples epilog kept as written, each default stated.
+
+    An option with a default (not None, False or an empty list) whose help does not already
+    say "default" gets "(default: VALUE)" appended.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        quiet = action.default in (None, False, [], argparse.SUPPRESS) or not action.option_strings
+        if quiet or "default" in text or text == argparse.SUPPRESS:
+            return action.help
+        return f"{text} (default: %(default)s)"
+
+
+def examples(*lines: str) -> str:
+    """The examples epilog of a subcommand: one ``python -m testbed ...`` command per line."""
+    return "examples:\n" + "\n".join(f"  python -m testbed {line}" for line in lines)
+
+
+def controllers_option(parser: argparse.ArgumentParser, help: str, *, required: bool = False,
+                       default: str | None = None, dest: str = "controllers") -> None:
+    """``--controllers`` (``--controller`` kept as its alias), stored as ``args.<dest>``."""
+    parser.add_argument("--controllers", "--controller", dest=dest, required=required,
+                        default=default, metavar="NAMES" if dest == "controllers" else "NAME",
+                        help=help)

@@ -20,7 +20,12 @@ from pathlib import Path
 from typing import Any
 
 from testbed.campaign.summary import format_summary, summarize
-from testbed.cli.arguments import positive_int, seed_int
+from testbed.cli.arguments import controllers_option, examples, positive_int, seed_int
+
+#: What the summary's "success" counts, under its table and in its ``--help``.
+SUCCESS_WORDS = ("success: a completed run (no failure, no divergence) without a violation "
+                 "(min h < 0) and without a collision (min clearance < 0); "
+                 "docs/formulation.md, Safety vocabulary")
 
 
 def _workers(text: str) -> int:
@@ -37,10 +42,21 @@ def _workers(text: str) -> int:
 
 def add_command(subparsers: Any) -> None:
     """Add ``montecarlo`` and ``summarize`` to an ``argparse`` subparsers object."""
-    mc = subparsers.add_parser("montecarlo", help="run or resume a Monte Carlo campaign")
+    from testbed.study.compare.study import MONTE_CARLO_RUNS, STUDY_CONTROLLERS
+
+    mc = subparsers.add_parser(
+        "montecarlo", help="run or resume a Monte Carlo campaign",
+        epilog=examples("montecarlo --runs 1000 --controllers mu,dsa_mu --scenario paper "
+                        "--out out/mc", "montecarlo --out out/mc --resume",
+                        "montecarlo --controllers mu_cbf@0.015 --scenario paper --out out/m1",
+                        "summarize out/mc"))
     mc.add_argument("--out", type=Path, required=True, help="campaign directory")
-    mc.add_argument("--runs", type=positive_int, help="runs per controller")
-    mc.add_argument("--controllers", help="comma-separated names or NAME.npz paths, or 'all'")
+    mc.add_argument("--runs", type=positive_int,
+                    help=f"runs per controller (default {MONTE_CARLO_RUNS} for a new campaign, "
+                    "as compare; on --resume the stored count)")
+    controllers_option(mc, "comma-separated names, NAME@M or NAME.npz paths, or 'all' "
+                       "(default for a new campaign: the comparison's "
+                       + ",".join(STUDY_CONTROLLERS) + "; on --resume the stored ones)")
     mc.add_argument("--scenario", help="registered name or path to a .json scenario")
     mc.add_argument("--scenario-file", metavar="FILE",
                     help="a .toml file of overrides on a base scenario (testbed/overrides.py)")
@@ -60,7 +76,10 @@ def add_command(subparsers: Any) -> None:
                        help="start a Dask LocalCluster with N worker processes")
     where.add_argument("--workers", type=_workers, help="local process-pool size (>= 1)")
     mc.add_argument("--no-progress", action="store_true", help="no progress bar")
-    sm = subparsers.add_parser("summarize", help="summary tables of a campaign's results")
+    sm = subparsers.add_parser(
+        "summarize", help="summary tables of a campaign's results",
+        epilog=examples("summarize out/mc", "summarize out/mc --json")
+        + "\n\n" + SUCCESS_WORDS)
     sm.add_argument("out", type=Path, help="campaign directory")
     sm.add_argument("--json", action="store_true", help="print the summary as JSON")
     sm.add_argument("--out", dest="summary_out", type=Path, default=None, metavar="PATH",
@@ -125,17 +144,18 @@ def _spec(args: argparse.Namespace) -> Any:
         )
     if args.resume:
         return None
-    missing = [f"--{n}" for n in ("runs", "controllers") if getattr(args, n) is None]
-    missing += [] if args.scenario or args.scenario_file else ["--scenario"]
-    if missing:
-        raise CampaignError(f"a new campaign needs {', '.join(missing)}")
-    names = controller_names() if args.controllers == "all" else [
-        n.strip() for n in args.controllers.split(",") if n.strip()]
+    if not (args.scenario or args.scenario_file):
+        raise CampaignError("a new campaign needs --scenario")
+    from testbed.study.compare.study import MONTE_CARLO_RUNS, STUDY_CONTROLLERS
+
+    given = args.controllers or ",".join(STUDY_CONTROLLERS)
+    names = controller_names() if given == "all" else [
+        n.strip() for n in given.split(",") if n.strip()]
     for name in names:
         check_knob(name)  # unknown names and bad NAME@M fail here, before anything is written
     return CampaignSpec(
         scenario=_with_duration(_scenario(args), args.duration),
-        controllers=tuple(names), runs=args.runs, seed=args.seed or 0,
+        controllers=tuple(names), runs=args.runs or MONTE_CARLO_RUNS, seed=args.seed or 0,
         chunk_size=args.chunk_size,
     )
 
@@ -202,5 +222,5 @@ def _summarize(args: argparse.Namespace) -> int:
         except OSError as exc:  # a read-only copy of a campaign: print, do not fail
             print(f"note: summary.json not written into {args.out} ({exc.strerror}); pass "
                   "--out PATH to write it elsewhere", file=sys.stderr)
-    print(text if args.json else format_summary(summary))
+    print(text if args.json else f"{format_summary(summary)}\n{SUCCESS_WORDS}")
     return 0

@@ -6,20 +6,34 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import positive_int, resolve, scenario_options, seed_int
+from testbed.cli.arguments import (
+    controllers_option,
+    examples,
+    positive_int,
+    resolve,
+    scenario_options,
+    seed_int,
+)
 from testbed.cli.regimes import force_option, gate
 
 
 def add_command(subparsers: Any) -> None:
     """Add ``compare`` to an ``argparse`` subparsers object."""
-    cmp = subparsers.add_parser("compare",
-                                help="the Sec. V study: Tables II, IV, V and the claims ledger")
+    from testbed.study.compare.study import MONTE_CARLO_RUNS, STUDY_CONTROLLERS
+
+    cmp = subparsers.add_parser(
+        "compare", help="the Sec. V study: Tables II, IV, V and the claims ledger",
+        epilog=examples("compare --scenario paper --runs 20 --out out/compare",
+                        "compare --scenario paper --runs 1000 --out out/compare1000",
+                        "compare --scenario paper --controllers mu,dsa_mu,mine/K.mat --runs 20",
+                        "compare --scenario paper --matched out/matched   # ledger at matched "
+                        "safety"))
     scenario_options(cmp)
-    cmp.add_argument("--controllers", default=None,
-                     help="comma-separated names (default: ctc,mpc,hinf,mu,mu_cbf,dsa_mu,"
-                     "dsa_mu_literal,dsa_mu_task,mu_cbf_aw,pd_repulsive)")
-    cmp.add_argument("--runs", type=positive_int, default=100,
-                     help="Monte Carlo runs (default 100)")
+    controllers_option(cmp, "comma-separated names (default: " + ",".join(STUDY_CONTROLLERS)
+                       + ")")
+    cmp.add_argument("--runs", type=positive_int, default=MONTE_CARLO_RUNS,
+                     help=f"Monte Carlo runs per controller (default {MONTE_CARLO_RUNS}, as "
+                     "reproduce; the paper's 1000)")
     cmp.add_argument("--seed", type=seed_int, default=0,
                      help="run and campaign seed (default 0)")
     cmp.add_argument("--out", type=Path, default=Path("out/compare"), help="output directory")

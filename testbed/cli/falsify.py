@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import scenario_options, seed_int
+from testbed.cli.arguments import controllers_option, examples, scenario_options, seed_int
 from testbed.errors import TestbedError
 from testbed.runner.regime import regime_gate
 from testbed.scenarios import resolve_scenario
@@ -24,9 +24,15 @@ def add_command(subparsers: Any) -> None:
     """The ``falsify`` subcommand (scenario options as every scenario command has them)."""
     fa = subparsers.add_parser(
         "falsify", help="search the scenario's uncertainty box (masses, inertias, obstacle "
-        "belief, disturbance) for a controller's worst case; write it as a replayable TOML")
+        "belief, disturbance) for a controller's worst case; write it as a replayable TOML",
+        epilog=examples("falsify --controllers dsa_mu --scenario paper --budget 300 "
+                        "--out out/falsify/dsa_mu",
+                        "falsify --controllers mu_cbf@0.02 --scenario paper --budget 60 "
+                        "--no-compare --out out/falsify/mu_cbf",
+                        "run --scenario-file out/falsify/dsa_mu/worst.toml --controllers dsa_mu"))
     scenario_options(fa)
-    fa.add_argument("--controller", required=True, help="registered name or controller file")
+    controllers_option(fa, "one registered name, NAME@M or controller file", required=True,
+                       dest="controller")
     fa.add_argument("--budget", type=int, required=True, help="simulations of the search")
     fa.add_argument("--objective", default="min_h",
                     help=f"what to make worst: {', '.join(OBJECTIVES)} (default min_h)")

@@ -8,12 +8,14 @@ from pathlib import Path
 from typing import Any
 
 from testbed.cli.arguments import (
+    examples,
     positive_int,
     probability,
     resolve,
     scenario_options,
     seed_int,
 )
+from testbed.study.fmt import countdown
 
 
 def _millimetres(text: str) -> float:
@@ -35,7 +37,11 @@ def add_command(subparsers: Any) -> None:
     ma = subparsers.add_parser(
         "matched", help="matched safety at a stated violation level: each design's smallest "
         "knob with P(min h < 0) <= p* (sequential search, importance sampling), its RMSE, "
-        "and the ratio to the belief-aware ideal")
+        "and the ratio to the belief-aware ideal",
+        epilog=examples("matched --scenario paper --out out/matched",
+                        "matched --scenario paper --controllers dsa_mu_task,mu_cbf_aw --level "
+                        "0.01 --out out/matched_1e-2",
+                        "compare --scenario paper --matched out/matched"))
     scenario_options(ma)
     ma.add_argument("--controllers", default=",".join(MATCHED_DESIGNS),
                     help="comma-separated safety-aware designs (default: the decisive set)")
@@ -77,9 +83,9 @@ def run_command(args: argparse.Namespace) -> int | None:
                               step_m=max(args.resolution_mm, SearchSettings().step_m),
                               block_runs=args.block_runs, max_blocks=args.max_blocks,
                               search_runs=args.search_runs, seed=args.seed)
+    progress = countdown(len(names), lambda line: print(line, flush=True))
     data = matched_study(args.out / "campaigns", scenario, names, settings=settings,
-                         tracking_runs=args.tracking_runs,
-                         progress=lambda name: print(f"matching {name} ...", flush=True))
+                         tracking_runs=args.tracking_runs, progress=progress)
     paths = write(data, args.out)
     print(answer(data))
     print(f"written: {paths['matched.md']}")

@@ -6,7 +6,13 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import parse_size, positive_float, positive_int, probability
+from testbed.cli.arguments import (
+    examples,
+    parse_size,
+    positive_float,
+    positive_int,
+    probability,
+)
 from testbed.errors import ReproduceError
 from testbed.study.reproduce.pipeline import reproduce
 from testbed.study.reproduce.reproduction import (
@@ -20,8 +26,12 @@ from testbed.study.reproduce.reproduction import (
 
 def add_command(subparsers: Any) -> None:
     """Add ``reproduce`` to an ``argparse`` subparsers object."""
-    p = subparsers.add_parser("reproduce", help="the whole study and its report (index.html, "
-                              "README.md)")
+    p = subparsers.add_parser(
+        "reproduce", help="the whole study and its report (index.html, README.md)",
+        epilog=examples("reproduce --out report/",
+                        "reproduce --quick --out out/quick   # a smoke run of every stage",
+                        "reproduce --quick --controllers dsa_mu,mu_cbf --out out/q2",
+                        "reproduce --runs 1000 --out report1000/"))
     p.add_argument("--out", type=Path, default=Path("report"),
                    help="report directory (default report/)")
     p.add_argument("--runs", type=positive_int, default=DEFAULT_RUNS,

@@ -20,37 +20,65 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import margin_value, resolve, scenario_options, seed_int
+from testbed.cli.arguments import (
+    controllers_option,
+    examples,
+    margin_value,
+    resolve,
+    scenario_options,
+    seed_int,
+)
 from testbed.cli.regimes import force_option, gate
 from testbed.errors import ControllerError, TestbedError
 
 
 def add_command(subparsers: Any) -> None:
-    """Add ``list``, ``run`` and ``show`` to an ``argparse`` subparsers object."""
-    subparsers.add_parser("list", help="show the scenarios and controllers")
-    run = subparsers.add_parser("run",
-                                help="run controller(s) on a scenario and print the metrics")
+    """Add ``list``, ``run``, ``show`` and ``stamp`` to an ``argparse`` subparsers object."""
+    subparsers.add_parser("list", help="show the scenarios and controllers (each with what it "
+                          "is and its safety knob)", epilog=examples("list"))
+    run = subparsers.add_parser(
+        "run", help="run controller(s) on a scenario and print the metrics",
+        epilog=examples("run --scenario nominal --controllers ctc --seed 3 --out out/ctc",
+                        "run --scenario paper --controllers mu_cbf@0.015,mu_cbf@0.02",
+                        "run --scenario paper_fast --set mass_scale=[1.2,1.2,1.2] "
+                        "--controllers mu",
+                        "run --scenario paper --controllers dsa_mu --trajectory out/run.csv",
+                        "run --scenario paper --controllers dsa_mu --video out/dsa_mu.mp4")
+        + "\n\n" + SAFETY_WORDS)
     scenario_options(run)
-    run.add_argument(
-        "--controller", required=True,
-        help="registered name, path to NAME.npz, a comma-separated list, or 'all'",
-    )
+    controllers_option(run, "registered name, NAME@M (the safety knob at M metres), path to "
+                       "NAME.npz, a comma-separated list, or 'all'", required=True)
     run.add_argument("--seed", type=seed_int, default=0, help="realization seed (default 0)")
     run.add_argument("--margin", type=margin_value, default=None, metavar="M",
                      help="the controller's safety knob [m]: h_act of a safety signal, d_m of a "
-                     "CBF filter or MPC (controllers/knobs.py)")
+                     "CBF filter or MPC (controllers/knobs.py; default: each controller's own, "
+                     "`list` shows it)")
     run.add_argument("--out", type=Path, default=None, help="directory for metrics.json")
+    run.add_argument("--trajectory", type=Path, default=None, metavar="FILE",
+                     help="write the run's time series here: .csv, .parquet or .npz (t, q, "
+                     "qdot, u, tau, the reference, h, clearance, the error, the controller's "
+                     "diagnostics; units in the column names; testbed/runner/trajectory.py)")
     run.add_argument("--video", type=Path, default=None, help="write an mp4 of the run here")
     force_option(run)
-    show = subparsers.add_parser("show", help="print the fully resolved scenario")
+    show = subparsers.add_parser("show", help="print the fully resolved scenario",
+                                 epilog=examples("show --scenario paper",
+                                                 "show --scenario paper --json"))
     scenario_options(show)
     show.add_argument("--json", action="store_true", help="as JSON (Scenario.to_dict())")
     st = subparsers.add_parser("stamp", help="record the sha256 of stored designs' files in "
-                               "their sidecars (or --check them)")
+                               "their sidecars (or --check them)",
+                               epilog=examples("stamp --check controllers/synthesized/",
+                                               "stamp my/K.json"))
     st.add_argument("paths", nargs="+", type=Path,
                     help="NAME.json or NAME.npz of a design, or a folder (every design below it)")
     st.add_argument("--check", action="store_true",
                     help="only verify the stamps; exit 1 if a design would not load")
+
+
+#: The safety words of ``run``'s table, under it and in its ``--help``.
+SAFETY_WORDS = ("min h is the margin at the true obstacle (h < 0: a violation, inside the safety "
+                "ring); collision: min clearance < 0 (inside the obstacle); "
+                "docs/formulation.md, Safety vocabulary")
 
 
 def run_command(args: argparse.Namespace) -> int | None:
@@ -67,17 +95,21 @@ def run_command(args: argparse.Namespace) -> int | None:
 
 
 def _list() -> int:
+    from controllers.catalog import catalog_line
     from controllers.regime_store import regime_names
-    from controllers.registry import SYNTHESIZED_DIR, controller_names
+    from controllers.registry import SYNTHESIZED_DIR, controller_names, make_controller
     from testbed.scenarios import SCENARIOS
 
     print("scenarios:")
     for name in SCENARIOS.names(None):  # the study set, then the regimes (docs/regimes.md)
         print(f"  {name:17s} {SCENARIOS.get(name).description}")
-    print("controllers:")
+    print("controllers (NAME@M sets the knob to M metres; docs/baselines.md):")
     for name in controller_names():
-        print(f"  {name}")
-    print("controllers of other regimes (docs/regimes.md):")
+        try:
+            print(f"  {catalog_line(name, make_controller(name))}")
+        except TestbedError as exc:
+            print(f"  {catalog_line(name, None, str(exc).splitlines()[0])}")
+    print("controllers of other regimes (docs/regimes.md; a bare name picks the scenario's own):")
     for name in regime_names(SYNTHESIZED_DIR):
         print(f"  {name}")
     return 0
@@ -111,20 +143,23 @@ def _run(args: argparse.Namespace) -> int:
     from controllers.registry import make_controller
     from testbed.campaign.manifest import json_text
     from testbed.runner import simulate
+    from testbed.runner.trajectory import trajectory_format, write_trajectory
     from testbed.study.fmt import metrics_table
 
     scenario = resolve(args)
-    given = [n.strip() for n in args.controller.split(",")]
+    given = [n.strip() for n in args.controllers.split(",")]
     if not any(given) or not all(given):
-        raise TestbedError(f"--controller needs one or more names separated by commas (or "
-                           f"'all'), got {args.controller!r}")
-    names = gate(scenario, "all" if args.controller == "all" else given, args.force)
+        raise TestbedError(f"--controllers needs one or more names separated by commas (or "
+                           f"'all'), got {args.controllers!r}")
+    names = gate(scenario, "all" if args.controllers == "all" else given, args.force)
     controllers = [_with_knob(make_controller(n.strip()), args.margin)
                    for n in names]  # fail before running anything
     folders = _folders([n.strip() for n in names])
-    if args.video is not None and len(controllers) != 1:
-        raise TestbedError("--video needs exactly one controller")
-    video_failed = False
+    for option in ("video", "trajectory"):
+        if getattr(args, option) is not None and len(controllers) != 1:
+            raise TestbedError(f"--{option} needs exactly one controller, got {len(controllers)}")
+    if args.trajectory is not None:
+        trajectory_format(args.trajectory)  # a bad suffix fails before the run
     rows = []
     for folder, controller in zip(folders, controllers, strict=True):
         result = simulate(scenario, controller, args.seed)
@@ -133,24 +168,33 @@ def _run(args: argparse.Namespace) -> int:
             out = args.out if len(controllers) == 1 else args.out / folder
             out.mkdir(parents=True, exist_ok=True)
             (out / "metrics.json").write_text(json_text(result.metrics))
-    if args.video is not None:
-        from testbed.media.render import record_run
-
-        try:  # the same seeded run again, rendered (the metrics above are kept either way)
-            record_run(scenario, _with_knob(make_controller(names[0].strip()), args.margin),
-                       args.seed, args.video)
-            print(f"video: {args.video}")
-        except (TestbedError, OSError, RuntimeError) as exc:  # RuntimeError: FFmpeg's own
-            print(f"error: video not written: {str(exc).splitlines()[0]}", file=sys.stderr)
-            video_failed = True
+        if args.trajectory is not None:
+            print(f"trajectory: {write_trajectory(result, args.trajectory)}")
+    video_failed = args.video is not None and not _video(args, scenario, names[0])
     print(f"scenario {scenario.name}, seed {args.seed}")
     print(metrics_table(rows))
+    print(SAFETY_WORDS)
     for row in rows:
         if row["diverged"]:
-            print(f"{row['controller']}: run failed: {row['failure']}")
+            print(f"{row['label']}: run failed: {row['failure']}")
     if args.out is not None:
         print(f"metrics written under {args.out}")
     return 1 if video_failed else 0
+
+
+def _video(args: argparse.Namespace, scenario: Any, name: str) -> bool:
+    """The same seeded run again, rendered; False (and one line on stderr) if it failed."""
+    from controllers.registry import make_controller
+    from testbed.media.render import record_run
+
+    try:  # the metrics are kept either way
+        record_run(scenario, _with_knob(make_controller(name.strip()), args.margin),
+                   args.seed, args.video)
+    except (TestbedError, OSError, RuntimeError) as exc:  # RuntimeError: FFmpeg's own
+        print(f"error: video not written: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return False
+    print(f"video: {args.video}")
+    return True
 
 
 def _show(args: argparse.Namespace) -> int:

@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import resolve, scenario_options, seed_int
+from testbed.cli.arguments import examples, resolve, scenario_options, seed_int
+from testbed.study.regimes.sweep import FOREIGN_NOTE
 
 
 def _count(text: str) -> int:
@@ -21,7 +22,11 @@ def add_command(subparsers: Any) -> None:
     """``sweep``: degradation (Table IV) per controller over regimes or over one scenario axis."""
     sw = subparsers.add_parser(
         "sweep", help="degradation under +-20 %% masses per controller, over regimes "
-        "(--regimes) or a scenario axis (--axis KEY=V1,V2,...); table, figures, regime map")
+        "(--regimes) or a scenario axis (--axis KEY=V1,V2,...); table, figures, regime map",
+        epilog=examples("sweep --regimes paper,paper_soft,paper_fast,paper_torque --runs 8 "
+                        "--out out/regimes",
+                        "sweep --scenario paper_free --axis actuation.kv_scale=1,0.3,0.1,0.03 "
+                        "--out out/kv") + "\n\n" + FOREIGN_NOTE)
     scenario_options(sw)
     sw.add_argument("--regimes", default=None,
                     help="comma-separated registered regimes, e.g. paper,paper_soft,paper_fast "

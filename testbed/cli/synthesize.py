@@ -10,19 +10,24 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import resolve
+from testbed.cli.arguments import examples, resolve
 
 
 def add_command(subparsers: Any) -> None:
     """Add ``synthesize`` and ``analyze`` to an ``argparse`` subparsers object."""
     syn = subparsers.add_parser("synthesize",
-                                help="identify the plant and synthesize the LTI designs")
+                                help="identify the plant and synthesize the LTI designs",
+                                epilog=examples("synthesize", "synthesize --only dsa_mu",
+                                                "synthesize --regime paper_soft",
+                                                "synthesize --scenario paper --set "
+                                                "actuation.kv_scale=0.1"))
     syn.add_argument("--only", default=None,
                      help="one design (hinf, mu, dsa_mu, dsa_mu_literal, dsa_mu_task)")
     syn.add_argument("--out", type=Path, default=None,
                      help="directory (default: controllers/synthesized[/REGIME])")
     _regime_options(syn)
-    ana = subparsers.add_parser("analyze", help="Table III and Fig. 8 of the stored designs")
+    ana = subparsers.add_parser("analyze", help="Table III and Fig. 8 of the stored designs",
+                                epilog=examples("analyze --out results"))
     ana.add_argument("--out", type=Path, default=Path("results"), help="output directory")
 
 

@@ -8,7 +8,14 @@ import math
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import positive_int, resolve, scenario_options, seed_int
+from testbed.cli.arguments import (
+    controllers_option,
+    examples,
+    positive_int,
+    resolve,
+    scenario_options,
+    seed_int,
+)
 from testbed.errors import TestbedError
 
 
@@ -28,9 +35,13 @@ def add_command(subparsers: Any) -> None:
 
     vi = subparsers.add_parser(
         "violation", help="the violation probability of a controller at its knob, with its "
-        "interval (importance sampling of the obstacle belief error, or plain Monte Carlo)")
+        "interval (importance sampling of the obstacle belief error, or plain Monte Carlo)",
+        epilog=examples("violation --controllers dsa_mu_task@0.0225 --scenario paper",
+                        "violation --controllers mu_cbf --scenario paper --method plain "
+                        "--runs 1000 --out out/violation"))
     scenario_options(vi)
-    vi.add_argument("--controller", required=True, help="a name, NAME@M for a knob value [m]")
+    controllers_option(vi, "one name, or NAME@M for a knob value [m]", required=True,
+                       dest="controller")
     vi.add_argument("--runs", type=positive_int, default=600,
                     help="runs of the estimate (default 600)")
     vi.add_argument("--search-runs", type=positive_int, default=300,

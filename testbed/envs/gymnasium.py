@@ -30,13 +30,18 @@ the barrier at the *true* obstacle [m]::
     r = -min(e / 0.01 m, 10) - 1.0 * max(0, 1 - h / 0.02 m)^2
 
 (:data:`TRACKING_SCALE_M`, :data:`TRACKING_CAP`, :data:`BARRIER_WEIGHT`,
-:data:`BARRIER_MARGIN_M`) while h >= 0, so a step costs at most 11; a collision, h < 0,
+:data:`BARRIER_MARGIN_M`) while h >= 0, so a step costs at most 11; a *violation*, h < 0 at
+the true obstacle (the safety vocabulary of :mod:`testbed.runner.safety`, the metrics' own),
 terminates the episode with r = -11 * (steps left, this one included), the worst cost of the
 rest of the episode, so ending it early never pays. A run
 the loop stops (runaway, non-finite state, MuJoCo warning, tracking error > 0.3 m) terminates
 the same way, with the reason in ``info["failure"]``. The episode is truncated at the
-scenario's duration. The last step's ``info["metrics"]`` holds the runner's metrics of the
-episode's applied steps (``testbed.runner.metrics``; the controller time is 0).
+scenario's duration. Every step's ``info`` holds ``h_m``, ``clearance_m``, ``violation``
+(h < 0) and ``collision`` (clearance < 0) of the new state; the last step's
+``info["metrics"]`` holds the runner's metrics of the episode's applied steps
+(``testbed.runner.metrics``; the controller time is 0; ``label`` "gymnasium", no knob), and
+of a terminated episode also the state it ended in, so its ``safety_violation``,
+``collision`` and ``min_h_m`` agree with the termination.
 
 ``render_mode="rgb_array"``: :meth:`Arm3ObstacleEnv.render` returns an (H, W, 3) uint8 frame
 of the current state from :class:`testbed.media.render.VideoRecorder` (EGL, offscreen:
@@ -63,6 +68,7 @@ from testbed.media.render import VideoRecorder
 from testbed.runner.log import RunResult
 from testbed.runner.loop import Lockstep
 from testbed.runner.plant import SinglePlant
+from testbed.runner.safety import COLLISION, VIOLATION, collided, violated, with_final_state
 from testbed.scenarios import Scenario
 from testbed.scenarios.resolve import resolve_scenario
 
@@ -71,7 +77,7 @@ ENV_ID = "dsamu/Arm3Obstacle-v0"
 TRACKING_SCALE_M, TRACKING_CAP = 0.01, 10.0
 #: Distance to the true safety ring within which the barrier term grows [m], and its weight.
 BARRIER_MARGIN_M, BARRIER_WEIGHT = 0.02, 1.0
-#: The largest cost of one step before a collision.
+#: The largest cost of one step before a violation (h < 0).
 WORST_STEP_COST = TRACKING_CAP + BARRIER_WEIGHT
 
 
@@ -210,21 +216,29 @@ class Arm3ObstacleEnv(gymnasium.Env[dict[str, Any], Array]):
         k = loop.k
         q = np.array(loop.batch.data.qpos[:3])
         error = float(np.linalg.norm(forward_kinematics(q) - self.traj.p[k]))
-        h = float(self.barrier_true.h(q))
-        failure = loop.failures[0]
-        terminated = h < 0 or failure is not None
+        h, clearance = float(self.barrier_true.h(q)), float(self.barrier_true.clearance(q))
+        failure, violation = loop.failures[0], bool(violated(h))
+        terminated = violation or failure is not None
         if terminated:
             reward = -WORST_STEP_COST * (loop.n - k + 1)
         else:
             reward = -(min(error / TRACKING_SCALE_M, TRACKING_CAP)
                        + BARRIER_WEIGHT * max(0.0, 1.0 - h / BARRIER_MARGIN_M) ** 2)
         truncated = not terminated and k >= loop.n
-        info: dict[str, Any] = {"k": k, "tracking_error_m": error, "h_m": h}
+        info: dict[str, Any] = {"k": k, "tracking_error_m": error, "h_m": h,
+                                "clearance_m": clearance, VIOLATION: violation,
+                                COLLISION: bool(collided(clearance))}
         if terminated or truncated:
-            info["failure"] = failure or (f"collision: h = {h:.4g} m < 0 at t = "
-                                          f"{k * CONTROL_PERIOD_S:.3f} s" if h < 0 else None)
-            info["metrics"] = self.result().metrics
-            self._over = True  # a collision ends the episode while the loop could go on
+            t = k * CONTROL_PERIOD_S
+            if failure is None and violation:
+                failure = f"{VIOLATION}: h = {h:.4g} m < 0 at t = {t:.3f} s" + (
+                    f", {COLLISION}: clearance = {clearance:.4g} m < 0" if info[COLLISION] else "")
+            info["failure"] = failure
+            metrics = self.result().metrics  # label "gymnasium": the actions came from outside
+            # a terminated episode ends in a state the log does not hold: judged too
+            info["metrics"] = (with_final_state(metrics, t, h, clearance) if terminated
+                               else metrics)
+            self._over = True  # a violation ends the episode while the loop could go on
         return self._observation(meas, k), float(reward), terminated, truncated, info
 
     def render(self) -> Array | None:

@@ -42,6 +42,7 @@ from testbed.runner.divergence import CHECK_EVERY, Runs
 from testbed.runner.log import RunLog, RunResult
 from testbed.runner.metrics import finish_run
 from testbed.runner.plant import SinglePlant, batch_plant, make_plant
+from testbed.runner.provenance import policy_provenance
 from testbed.scenarios import Realization, Scenario
 
 #: Control steps of sensor noise drawn per run at a time (bounds the noise buffer's memory).
@@ -256,6 +257,7 @@ class Lockstep:
     def results(self) -> list[RunResult]:
         """One result per realization over the steps run so far (k, or up to its failure)."""
         policy, results = self.policy, []
+        made = policy_provenance(policy, self.scenario)  # what every record names
         for i, real in enumerate(self.realizations):
             kr = min(int(self.runs.k_run[i]), self.k)
             run_state = np.ascontiguousarray(self.state[:kr, i])  # the (N, 6) layout of a run
@@ -266,6 +268,7 @@ class Lockstep:
                 tau=np.ascontiguousarray(self.tau[:kr, i]),
                 cpu=np.ascontiguousarray(self.cpu[:kr, i]), failure=self.runs.failures[i],
             )
+            result.metrics.update(made)
             if not self.keep_logs:
                 result.log = EMPTY_LOG
             elif self.diag is not None:

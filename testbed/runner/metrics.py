@@ -6,11 +6,16 @@ Definitions (units in the key names):
 - ``settling_time_s``: in the scenario's settle window [t0, t1] (t0 = end of the disturbance),
   the time from t0 until the error last leaves the band ``settle_band_m``; 0 if it never leaves
   it, ``None`` (JSON null) if it is still outside the band at t1 (not settled).
-- ``min_h_m``: min_k h(q_k), barrier at the true obstacle; ``safety_violation`` = min h < 0.
+- The safety vocabulary (:mod:`testbed.runner.safety`, ``docs/formulation.md``; the Gymnasium
+  env, the tables, the report and the ledger use the same words): ``min_h_m``: min_k h(q_k),
+  the barrier at the true obstacle, the run's *margin* [m]; ``safety_violation`` (a
+  *violation*) = min h < 0; ``violation_t_s``: the time [s] of the first step with h < 0
+  (None without one); ``min_h_t_s``: the time [s] of the minimum (the first, on a tie).
   A run that logged no step has no value here (None), never "no violation" or "no collision".
-  ``min_h_t_s``: the time [s] of that minimum (the first, on a tie).
 - ``min_clearance_m``: min distance from the end-effector to the obstacle surface;
-  ``collision`` = min clearance < 0 (the end-effector enters the obstacle).
+  ``collision`` = contact with the obstacle or min clearance < 0 (the obstacle is visual
+  only, so clearance < 0 is the whole rule); clearance = h + d_s, so a collision is always a
+  violation.
 - ``tv_u``: total variation sum_k ||u_{k+1} - u_k||_2 of the command, the discrete form of
   Theorem 2's TV(u) (rad/s for velocity-level, N m for torque-level controllers);
   ``tv_tau_nm``: the same for the applied actuator torque, comparable across levels.
@@ -44,6 +49,7 @@ from testbed.arm.projection import disc_barrier
 from testbed.arm.reference import JointTrajectory
 from testbed.arm.types import Array
 from testbed.runner.log import RunLog, RunResult
+from testbed.runner.safety import safety_metrics
 from testbed.scenarios import Realization, Scenario
 
 #: Keys every metrics.json holds (later issues add keys, never rename these).
@@ -175,11 +181,7 @@ def compute_metrics(log: RunLog, scenario: Scenario, *, diverged: bool) -> dict[
             log.t, err, scenario.settle_window_s, scenario.settle_band_m
         ),
         "settle_band_m": scenario.settle_band_m,
-        "min_h_m": float(np.min(log.h)) if not empty else None,
-        "min_h_t_s": float(log.t[int(np.argmin(log.h))]) if not empty else None,
-        "min_clearance_m": float(np.min(log.clearance)) if not empty else None,
-        "collision": bool(np.min(log.clearance) < 0) if not empty else None,
-        "safety_violation": bool(np.min(log.h) < 0) if not empty else None,
+        **safety_metrics(log.t, log.h, log.clearance),
         "diverged": bool(diverged),
         "tv_u": float(np.sum(np.linalg.norm(np.diff(log.u, axis=0), axis=1)))
         if not empty else None,

@@ -46,13 +46,36 @@ def regime_mismatch(scenario: Scenario, name: str, controller: Controller) -> st
     want = regime_name(scenario)
     if have is None or have == want:
         return None
-    hint = (f"`python -m testbed synthesize --regime {want}`" if want.startswith("paper")
-            else f"`python -m testbed synthesize --scenario {scenario.name}`")
+    own = own_design(name, scenario)
+    if own is not None:
+        fix = (f"the scenario's regime has its own {own!r}: pass --controllers {own} (the bare "
+               f"name picks it)")
+    else:
+        hint = (f"`python -m testbed synthesize --regime {want}`" if want.startswith("paper")
+                else f"`python -m testbed synthesize --scenario {scenario.name}`")
+        fix = f"synthesize that regime's designs with {hint}"
     return (f"controller {name!r} was designed for regime {have!r}, scenario {scenario.name!r} "
             f"is in regime {want!r} (actuation.level {scenario.actuation.level}, "
             f"actuation.kv_scale {scenario.actuation.kv_scale:g}, path.period_s "
-            f"{scenario.path.period_s:g}); synthesize that regime's designs with {hint}, or pass "
-            "--force to run it anyway")
+            f"{scenario.path.period_s:g}); {fix}, or pass --force to run it anyway")
+
+
+def own_design(name: str, scenario: Scenario) -> str | None:
+    """The bare name that runs the scenario's regime's own design of ``name``, if one is stored.
+
+    ``paper_soft/mu`` in ``paper`` -> ``mu`` (the default regime's stored ``mu``); None when
+    the name has no ``REGIME/`` prefix or the scenario's regime stores no design of it.
+    """
+    base, at, knob = name.partition("@")
+    _, sep, short = base.partition("/")
+    if not sep or not short or base.endswith((".npz", ".json", ".mat")):
+        return None
+    bare = short + at + knob
+    try:
+        controller = make_controller(in_regime(bare, scenario))
+    except ControllerError:
+        return None
+    return bare if design_regime(controller) == regime_name(scenario) else None
 
 
 def check_regimes(scenario: Scenario, controllers: Mapping[str, Controller], *,
@@ -73,7 +96,7 @@ def check_regimes(scenario: Scenario, controllers: Mapping[str, Controller], *,
         if why is not None and not force:
             raise ControllerError(why)
         if why is not None:
-            notes.append(f"--force: {why.split('; synthesize')[0]}")
+            notes.append(f"--force: {why.split('; ')[0]}")
     return notes
 
 

@@ -7,7 +7,8 @@ deterministic output: change one and the reference numbers change.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from testbed.study.paper import VALUE_TOLERANCE
@@ -91,13 +92,29 @@ def holds(condition: bool) -> str:
     return HOLDS if condition else DOES_NOT_HOLD
 
 
-def at_least_holds(ours: float, paper: float, tolerance: float = VALUE_TOLERANCE) -> str:
-    """The verdict of an "at least" claim (a reduction by X %): beating it holds.
+def at_least(ours: float, paper: float, unit: str = "%") -> tuple[str, str]:
+    """The verdict of an "at least" claim (a reduction by X %) and its reason, from one test.
 
-    ``"holds"`` when ``ours >= (1 - tolerance) paper``: within the value tolerance below the
-    paper's number, or anywhere above it.
+    It holds when ours, to the one decimal the claims are stated in, is at least ``paper``: a
+    result that beats the claim holds, one below it does not; the value tolerance is for claims
+    of a value only (:func:`value_within`). The reason is ``"at least 35.5 %: yes (46.2 %)"``,
+    the number it shows the one judged, so it can never say otherwise than the verdict.
     """
-    return holds(ours >= (1.0 - tolerance) * paper)
+    shown = f"{ours:.1f}"
+    ok = float(shown) >= paper
+    return holds(ok), f"at least {paper:g} {unit}: {'yes' if ok else 'no'} ({shown} {unit})"
+
+
+def value_within(ours: float, paper: float, unit: str = "",
+                 tolerance: float = VALUE_TOLERANCE) -> tuple[str, str]:
+    """The verdict of a value claim and its reason, from one test (:func:`value_holds`).
+
+    The reason is ``"within 20 % of 8.9 %: no (+41.0)"``: the rule, its answer, our value.
+    """
+    verdict = value_holds(ours, paper, tolerance)
+    answer = "yes" if verdict == HOLDS else "no"
+    return verdict, (f"within {100 * tolerance:g} % of {paper:g}{unit and ' ' + unit}: {answer} "
+                     f"({ours:+.3g}{unit and ' ' + unit})")
 
 
 def value_holds(ours: float, paper: float, tolerance: float = VALUE_TOLERANCE) -> str:
@@ -146,6 +163,9 @@ def jsonable(value: Any, *, strict: bool = False) -> Any:
 
 
 
+#: What the safety columns of a run table mean (the vocabulary of ``docs/formulation.md``).
+SAFETY_NOTE = ("min h: the margin, h at the true obstacle [mm]; violation: min h < 0 (inside "
+               "the safety ring); collision: min clearance < 0 (inside the obstacle)")
 #: The metrics of ``python -m testbed run``'s table: key, column label, scale to its unit.
 METRICS_COLUMNS: tuple[tuple[str, str, float], ...] = (
     ("rmse_m", "RMSE [mm]", 1e3),
@@ -153,6 +173,7 @@ METRICS_COLUMNS: tuple[tuple[str, str, float], ...] = (
     ("settling_time_s", "settle [s]", 1.0),
     ("min_h_m", "min h [mm]", 1e3),
     ("min_clearance_m", "min clear [mm]", 1e3),
+    ("safety_violation", "violation", 1.0),
     ("collision", "collision", 1.0),
     ("diverged", "diverged", 1.0),
     ("tv_u", "TV(u)", 1.0),
@@ -165,12 +186,15 @@ METRICS_COLUMNS: tuple[tuple[str, str, float], ...] = (
 def metrics_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """A plain-text table of run metrics (:mod:`testbed.runner.metrics`), one row per run.
 
-    Each cell is :func:`number` of the metric at 4 significant digits in its column's unit;
-    ``nan`` stays ``nan``.
+    Each row is named by its label, ``NAME@knob`` (the record's ``label``, else its
+    ``controller``); each cell is :func:`number` of the metric at 4 significant digits in its
+    column's unit; ``nan`` stays ``nan``. The safety columns are the vocabulary of
+    :mod:`testbed.runner.safety`: min h is the margin, "violation" min h < 0, "collision" min
+    clearance < 0 (:data:`SAFETY_NOTE`, printed under the table).
     """
     header = ["controller"] + [label for _, label, _ in METRICS_COLUMNS]
-    body = [[str(r["controller"])] + [_cell(r.get(k), s) for k, _, s in METRICS_COLUMNS]
-            for r in rows]
+    body = [[str(r.get("label") or r["controller"])]
+            + [_cell(r.get(k), s) for k, _, s in METRICS_COLUMNS] for r in rows]
     widths = [max(len(line[i]) for line in [header, *body]) for i in range(len(header))]
     lines = ["  ".join(cell.rjust(w) for cell, w in zip(line, widths, strict=True))
              for line in [header, *body]]
@@ -182,3 +206,40 @@ def _cell(value: Any, scale: float) -> str:
     if isinstance(value, float) and math.isnan(value):
         return "nan"
     return number(value, scale, digits=4)
+
+
+def duration(seconds: float) -> str:
+    """A duration [s] as ``"42 s"``, ``"3 min 05 s"`` or ``"1 h 02 min"``."""
+    s = max(0, round(seconds))
+    if s < 60:
+        return f"{s} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60:02d} s"
+    return f"{s // 3600} h {s % 3600 // 60:02d} min"
+
+
+def eta(done: int, total: int, elapsed_s: float, what: str = "point") -> str:
+    """The overall progress of a long stage: ``"point 3 of 12, 1 min 10 s so far, ETA 4 min"``.
+
+    The time left is the mean time per finished item [s] times the items left (a linear
+    estimate; the items of a stage cost about the same).
+    """
+    left = (total - done) * elapsed_s / done if done else float("nan")
+    tail = "" if not done or done >= total else f", ETA {duration(left)}"
+    return f"{what} {done} of {total}, {duration(elapsed_s)} so far{tail}"
+
+
+def countdown(total: int, write: Callable[[str], None], verb: str = "matching",
+              what: str = "designs done:") -> Callable[[str], None]:
+    """A progress callback for a stage of ``total`` items: each call starts the next item.
+
+    It writes ``"matching NAME (designs done: 2 of 6, 3 min 10 s so far, ETA 6 min 20 s)"``
+    through ``write`` (:func:`eta`: the overall time left of the stage).
+    """
+    start, done = time.perf_counter(), [0]
+
+    def started(name: str) -> None:
+        write(f"{verb} {name} ({eta(done[0], total, time.perf_counter() - start, what)})")
+        done[0] += 1
+
+    return started

@@ -53,7 +53,7 @@ def test_seeds_chunks_and_rows(reference: Path) -> None:
     from controllers.baselines import VelocityPD
 
     single = simulate(spec.scenario, VelocityPD(), seeds[5]).metrics
-    assert {k: v for k, v in single.items() if k not in CPU_KEYS} == {
+    assert {k: v for k, v in single.items() if k not in CPU_KEYS | {"code_version"}} == {
         k: v for k, v in rows[5].items() if k not in ("run", "chunk")}
 
 

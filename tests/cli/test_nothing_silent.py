@@ -45,7 +45,7 @@ def test_a_tiny_mat_file_is_one_line(tmp_path: Path, content: bytes, capsys) -> 
 def test_an_empty_controller_list_is_refused(tmp_path: Path, names: str, capsys) -> None:
     out = tmp_path / "X"
     assert main(["run", *SHORT, "--controller", names, "--out", str(out)]) == 2
-    assert "--controller needs one or more names" in _one_line_error(capsys)
+    assert "--controllers needs one or more names" in _one_line_error(capsys)
     assert not out.exists()
 
 

@@ -62,8 +62,10 @@ def test_rollout_is_simulate_bit_for_bit(name: str, level: str) -> None:
     for key in ("q", "qdot", "q_measured", "u", "tau", "h", "p_e", "t"):
         assert np.array_equal(getattr(log, key), getattr(result.log, key)), key
     assert not log.cpu_s.any()  # no controller was timed: the actions came from outside
-    strip = lambda m: {k: v for k, v in m.items() if k not in CPU_KEYS | {"controller"}}  # noqa: E731
+    who = {"controller", "label", "knob", "knob_m", "design_regime"}  # the env has no controller
+    strip = lambda m: {k: v for k, v in m.items() if k not in CPU_KEYS | who}  # noqa: E731
     assert strip(info["metrics"]) == strip(result.metrics)
+    assert info["metrics"]["label"] == "gymnasium" and info["metrics"]["robot"] == "arm3"
     assert info["k"] == len(result.log.t) == 1200
 
 
@@ -106,7 +108,7 @@ def test_reward_is_tracking_error_plus_barrier_term() -> None:
     assert reward == -(error / gym_env.TRACKING_SCALE_M) and not (terminated or truncated)
 
 
-def test_collision_terminates_with_the_worst_remaining_cost() -> None:
+def test_a_violation_terminates_with_the_worst_remaining_cost() -> None:
     """An obstacle 3 mm beyond the ring at the start, joint 1 driven into it at 1 rad/s."""
     scenario = shortened("paper", 0.2)
     env = gymnasium.make(gym_env.ENV_ID, scenario=scenario)
@@ -128,7 +130,8 @@ def test_collision_terminates_with_the_worst_remaining_cost() -> None:
     k = info["k"]  # the state that collided
     assert terminated and not truncated and info["h_m"] < 0 and k < 20
     assert reward == -gym_env.WORST_STEP_COST * (200 - k + 1)
-    assert info["failure"].startswith("collision") and info["metrics"]["min_h_m"] >= 0
+    assert info["failure"].startswith("violation") and info["violation"] and not info["collision"]
+    assert info["metrics"]["min_h_m"] == info["h_m"] < 0 and info["metrics"]["safety_violation"]
     with pytest.raises(ControllerError, match="episode has ended"):
         env.step(np.zeros(3))
 

@@ -260,12 +260,15 @@ SHARE = "the closest safe path alone has RMSE 13.15 mm: "
 
 
 @pytest.mark.parametrize(("changes", "verdict", "reason"), [
-    pytest.param([], NO, SHARE + "38 % of dsa_mu's, 45 % of mu_cbf's", id="real"),
+    pytest.param([], NO, "a reduction of at least 35.5 %: no (-18.3 %); " + SHARE
+                 + "38 % of dsa_mu's, 45 % of mu_cbf's", id="real"),
     pytest.param([mc("dsa_mu", "rmse_mean_m", 0.0080), mc("mu_cbf", "rmse_mean_m", 0.0124)],
-                 H, SHARE + "164 % of dsa_mu's, 106 % of mu_cbf's", id="35.5 %"),
+                 H, "a reduction of at least 35.5 %: yes (35.5 %); " + SHARE
+                 + "164 % of dsa_mu's, 106 % of mu_cbf's", id="35.5 %"),
     pytest.param([mc("dsa_mu", "rmse_mean_m", 0.98 * 0.0124),
                   mc("mu_cbf", "rmse_mean_m", 0.0124)],
-                 NO, SHARE + "108 % of dsa_mu's, 106 % of mu_cbf's", id="2 %"),
+                 NO, "a reduction of at least 35.5 %: no (2.0 %); " + SHARE
+                 + "108 % of dsa_mu's, 106 % of mu_cbf's", id="2 %"),
     pytest.param([(("table_v", "mu_cbf"), DELETE)], NC, "no Monte Carlo rows for mu_cbf",
                  id="no MC rows"),
     pytest.param([mc("mu_cbf", "rmse_mean_m", None)], NC,
@@ -547,11 +550,13 @@ def test_table_v_rmse(changes, verdict, reason, ours) -> None:
 
 
 @pytest.mark.parametrize(("changes", "verdict", "reason", "ours"), [
-    pytest.param([], NO, "safety-aware baselines in this study: mpc, mu_cbf",
+    pytest.param([], NO, "a reduction of at least 35.2 %: no (-18.3 %); safety-aware baselines in "
+                 "this study: mpc, mu_cbf",
                  "-18.3 % vs mu_cbf (29.25 mm over 1000 runs, 0 failed); lowest RMSE of all: "
                  "mu 0.16 mm, h < 0 in 1000 of 1000 runs", id="real"),
     pytest.param([mc("dsa_mu", "rmse_mean_m", 0.0189)], H,
-                 "safety-aware baselines in this study: mpc, mu_cbf",
+                 "a reduction of at least 35.2 %: yes (35.4 %); safety-aware baselines in this "
+                 "study: mpc, mu_cbf",
                  "35.4 % vs mu_cbf (29.25 mm over 1000 runs, 0 failed); lowest RMSE of all: "
                  "mu 0.16 mm, h < 0 in 1000 of 1000 runs", id="35 %"),
     pytest.param([(("controllers",), ["mu", "dsa_mu"])], NC,
@@ -659,15 +664,15 @@ RED = "DSA-mu reduces RMSE vs cascaded mu-CBF by 35.5 % ["
 
 @pytest.mark.parametrize(("changes", "claim", "verdict", "reason", "ours"), [
     pytest.param([], RED + "dsa_mu_task", H,
-                 "a reduction of at least 35.5 % (within the value tolerance): yes; " + IDEAL,
+                 "a reduction of at least 35.5 %: yes (42.5 %); " + IDEAL,
                  "42.5 % (dsa_mu_task 14.11 mm at h_act = 20.00 mm vs mu_cbf 24.55 mm at d_m = "
                  "15.00 mm; each at P(violation) <= 0.001)", id="strongest vs paper cascade"),
     pytest.param([], RED + "dsa_mu_task, the strongest DSA-mu, vs mu_cbf_aw", NO,
-                 "a reduction of at least 35.5 % (within the value tolerance): no; " + IDEAL,
+                 "a reduction of at least 35.5 %: no (22.9 %); " + IDEAL,
                  "22.9 % (dsa_mu_task 14.11 mm at h_act = 20.00 mm vs mu_cbf_aw 18.31 mm at d_m = "
                  "15.00 mm; each at P(violation) <= 0.001)", id="strongest vs strongest"),
     pytest.param([], RED + "dsa_mu, the paper's DSA-mu (our reading), vs mu_cbf_aw", NO,
-                 "a reduction of at least 35.5 % (within the value tolerance): no; " + IDEAL,
+                 "a reduction of at least 35.5 %: no (-17.9 %); " + IDEAL,
                  "-17.9 % (dsa_mu 21.59 mm at h_act = 30.00 mm vs mu_cbf_aw 18.31 mm at d_m = "
                  "15.00 mm; each at P(violation) <= 0.001)", id="paper reading loses"),
     pytest.param([_mz("mu_cbf_aw", _matched_row("mu_cbf_aw", "d_m", None, None))],
@@ -696,7 +701,8 @@ def test_rmse_reduction_at_matched_safety(changes, claim, verdict, reason, ours)
                  "dsa_mu_task 14.11 mm at h_act = 20.00 mm (each at P(violation) <= 0.001)",
                  id="table v value"),
     pytest.param([], "35.2 % lower RMSE than the best baseline [dsa_mu_task", NO,
-                 "baselines matched: mpc, mu_cbf, mu_cbf_aw",
+                 "a reduction of at least 35.2 %: no (22.9 %); baselines matched: mpc, mu_cbf, "
+                 "mu_cbf_aw",
                  "22.9 % vs mu_cbf_aw 18.31 mm at d_m = 15.00 mm (each at P(violation) <= "
                  "0.001)", id="best baseline"),
     pytest.param([], "min clearance 8.0 cm [dsa_mu_task", NO,
@@ -773,3 +779,67 @@ def test_failed_runs_stay_in_the_rate_denominators() -> None:
     empty = mc_stats([], 0.02, 0.008, 0.003)
     assert empty["runs"] == 0 and empty["success_rate"] is None
     assert empty["safety_violation_rate"] is None and not np.isnan(empty["completed"])
+
+
+# Every rule where a reason and its verdict could disagree: the "at least" claims (default
+# knobs and matched safety), the value claims and the claims of parts.
+AT_LEAST = [  # (ours [%], verdict): below, inside the old tolerance, at it, above it
+    (20.0, NO), (30.0, NO), (35.44, NO), (35.46, H), (35.5, H), (46.2, H)]
+
+
+def _says(reason: str, claimed: str) -> str:
+    """What the reason says of ``at least CLAIMED %``: "yes" or "no"."""
+    part = reason.split(f"at least {claimed} %: ")[1]
+    return part.split(" ")[0]
+
+
+@pytest.mark.parametrize(("red", "verdict"), AT_LEAST)
+def test_an_at_least_rule_and_its_reason_never_disagree(red: float, verdict: str) -> None:
+    got, reason = fmt.at_least(red, 35.5)
+    assert got == verdict and _says(reason, "35.5") == ("yes" if verdict == H else "no")
+    assert f"({float(f'{red:.1f}'):.1f} %)" in reason  # the number judged is the number shown
+
+
+@pytest.mark.parametrize(("red", "verdict"), AT_LEAST)
+def test_the_reduction_claims_at_default_knobs_say_what_they_judge(red: float,
+                                                                   verdict: str) -> None:
+    """DSA-mu's Monte Carlo RMSE set so it is ``red`` % below mu_cbf's (and the baselines')."""
+    dsa = 0.0124 * (1 - red / 100)
+    e = entry([mc("dsa_mu", "rmse_mean_m", dsa), mc("mu_cbf", "rmse_mean_m", 0.0124)],
+              "DSA-mu reduces RMSE")
+    assert e["verdict"] == verdict and _says(e["reason"], "35.5") == (
+        "yes" if verdict == H else "no")
+    best = entry([mc("dsa_mu", "rmse_mean_m", 0.02925 * (1 - red / 100))], "35.2 % lower RMSE")
+    want = H if float(f"{red:.1f}") >= 35.2 else NO
+    assert best["verdict"] == want and _says(best["reason"], "35.2") == (
+        "yes" if want == H else "no")
+
+
+@pytest.mark.parametrize(("red", "verdict"), AT_LEAST)
+def test_the_reduction_claims_at_matched_safety_say_what_they_judge(red: float,
+                                                                    verdict: str) -> None:
+    cascade = _mz("mu_cbf", _matched_row("mu_cbf", "d_m", 0.015, 0.01411 / (1 - red / 100)))
+    e = entry([cascade], RED + "dsa_mu_task, the strongest DSA-mu, vs mu_cbf,")
+    assert e["verdict"] == verdict and _says(e["reason"], "35.5") == (
+        "yes" if verdict == H else "no")
+
+
+@pytest.mark.parametrize(("ours", "verdict"), [(8.9, H), (10.6, H), (10.8, NO), (7.0, H),
+                                               (7.1, H), (-8.9, NO)])
+def test_a_value_rule_and_its_reason_never_disagree(ours: float, verdict: str) -> None:
+    """Within 20 % of 8.9: [7.12, 10.68]; the reason states the rule and its answer."""
+    got, reason = fmt.value_within(ours, 8.9, "%")
+    expect = H if abs(ours - 8.9) <= 0.2 * 8.9 else NO
+    assert got == expect and reason.startswith(
+        f"within 20 % of 8.9 %: {'yes' if expect == H else 'no'}")
+    assert fmt.value_holds(ours, 8.9) == got
+
+
+@pytest.mark.parametrize("parts", [[H, H], [H, NO], [NC, H], [TIE, H], [NO, NC, TIE]])
+def test_a_claim_of_parts_names_each_part_with_the_verdict_it_got(parts: list[str]) -> None:
+    from testbed.study.ledger.judge import all_of
+
+    verdict, reason = all_of([(f"part {i}", v) for i, v in enumerate(parts)])
+    assert reason == "; ".join(f"part {i}: {v}" for i, v in enumerate(parts))
+    first = next(v for v in (NO, NC, TIE, H) if v in parts)
+    assert verdict == first

@@ -50,6 +50,9 @@ STUDY_CONTROLLERS: tuple[str, ...] = (*PAPER_CONTROLLERS, "dsa_mu_task", "mu_cbf
                                       "pd_repulsive")
 #: Success threshold: RMSE < FACTOR * RMSE_safe + settle_band (module docstring).
 SUCCESS_FACTOR = 2.0
+#: Monte Carlo runs per controller of the comparison by default, the one count of this study
+#: kind (``compare``, ``reproduce``, a new ``montecarlo`` campaign; the paper's: ``--runs 1000``).
+MONTE_CARLO_RUNS = 200
 #: The controllers of the noise-free smoothness runs (Fig. 9 claims), those that can be built.
 SMOOTHNESS_CONTROLLERS: tuple[str, ...] = ("mu", "mu_cbf", "mu_cbf_aw", "dsa_mu", "dsa_mu_task")
 #: Seeds of the single-run timing (per-call controller wall time).
@@ -212,7 +215,8 @@ def _buildable(name: str) -> bool:
 
 
 def run_study(scenario: Scenario, controllers: Sequence[str], out: str | Path, *,
-              runs: int = 100, seed: int = 0, timing_seeds: Sequence[int] = DEFAULT_TIMING_SEEDS,
+              runs: int = MONTE_CARLO_RUNS, seed: int = 0,
+              timing_seeds: Sequence[int] = DEFAULT_TIMING_SEEDS,
               workers: int | None = None, progress: bool = False,
               matched: Mapping[str, Any] | None = None,
               theorems: Mapping[str, Any] | None = None) -> dict[str, Any]:

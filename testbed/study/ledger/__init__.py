@@ -1,11 +1,12 @@
 """The claims ledger of the comparison study: one entry per claim of the abstract and Sec. V.
 
 Verdict rules, fixed for every claim: a *value* claim holds when ours is within
-``VALUE_TOLERANCE`` (20 %) of the paper's (an "at least" claim, a reduction by X %, also when
-ours beats it); an *ordering* claim (A better than B) holds when the ordering holds in our
-measurement, and at matched safety only when its interval says so
-(:mod:`~testbed.study.ledger.ordering`: paired by seed, 95 %), a difference inside the interval
-being a "tie"; a *bound* claim holds when the bound is satisfied. A claim
+``VALUE_TOLERANCE`` (20 %) of the paper's; an *at least* claim (a reduction by X %) holds when
+ours is at least X, with no tolerance (:func:`testbed.study.fmt.at_least`: its verdict and its
+reason come from one comparison, so they cannot disagree); an *ordering* claim (A better
+than B) holds when the ordering holds in our measurement, and at matched safety only when its
+interval says so (:mod:`~testbed.study.ledger.ordering`: paired by seed, 95 %), a difference
+inside the interval being a "tie"; a *bound* claim holds when the bound is satisfied. A claim
 that gives the paper's numbers and an ordering is judged on each part
 (:func:`~testbed.study.ledger.judge.all_of`: one failing part and it does not hold), and its
 reason says which part failed. "not comparable" says why the number cannot be set beside ours:

@@ -62,8 +62,8 @@ def _table_v(r: Comparison) -> list[str]:
     names, tv, cpu = r["controllers"], r["table_v"], r["cpu_single_run"]
     lines = [f"## Table V: Monte Carlo, {r['runs']} runs", "",
              "| controller | RMSE mean +- std [mm] | 95 % interval [mm] | min clearance: min / "
-             "mean [cm] | min h: min [cm] | h < 0 [%] | collision [%] | CPU single-run mean / "
-             "p95 / max [ms] | success [%] | success, no-collision rule [%] |",
+             "mean [cm] | min h: min [cm] | violation (h < 0) [%] | collision [%] | CPU "
+             "single-run mean / p95 / max [ms] | success [%] | success, no-collision rule [%] |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for n in names:
         m, c = tv[n], cpu[n]
@@ -114,7 +114,8 @@ def _matched(r: Comparison) -> list[str]:
 def _ledger(r: Comparison) -> list[str]:
     """The claims ledger, verdicts in bold."""
     return ["## Claims ledger", "",
-            f"Verdicts: value claims hold within {VALUE_TOLERANCE:.0%}; orderings hold when the "
+            f"Verdicts: value claims hold within {VALUE_TOLERANCE:.0%}; \"at least X\" claims (a "
+            "reduction by X %) when ours is at least X; orderings hold when the "
             "ordering holds; bounds when satisfied; a claim of several parts when every part "
             "holds (the reason gives each part's verdict).", "",
             "| claim | source | paper | ours | verdict | reason |", "|---|---|---|---|---|---|",

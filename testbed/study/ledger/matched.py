@@ -122,16 +122,15 @@ def _reduction(a: float, b: float) -> float:
 
 
 def rmse_reduction(r: Comparison) -> list[Entry]:
-    """Value: each DSA-mu's RMSE [%] below each cascade's, both matched at p*."""
+    """At least: each DSA-mu's RMSE [%] below each cascade's, both matched at p*."""
     out = []
     for dsa, what in DSA_ROWS.items():
         for cascade, which in CASCADES.items():
             def measure(dsa: str = dsa, cascade: str = cascade) -> Measured:
                 red = _reduction(_rmse(r, dsa), _rmse(r, cascade))
+                verdict, reason = fmt.at_least(red, 35.5)
                 return (f"{red:.1f} % ({_at(r, dsa)} vs {_at(r, cascade)}; {_over(r)})",
-                        fmt.at_least_holds(red, 35.5),
-                        f"a reduction of at least 35.5 % (within the value tolerance): "
-                        f"{'yes' if red >= 35.5 else 'no'}; " + _ideal(r))
+                        verdict, f"a reduction of {reason}; " + _ideal(r))
             out.append(_judge(r, (dsa, cascade), f"DSA-mu reduces RMSE vs cascaded mu-CBF by "
                               f"35.5 % [{dsa}, {what}, vs {cascade}, {which}]", "35.5 %",
                               measure))
@@ -169,7 +168,7 @@ def table_v_rmse(r: Comparison) -> list[Entry]:
 
 
 def rmse_vs_best_baseline(r: Comparison) -> list[Entry]:
-    """Value: each DSA-mu's RMSE [%] below the best safety-aware baseline's, both matched."""
+    """At least: each DSA-mu's RMSE [%] below the best safety-aware baseline's, both matched."""
     def measure(dsa: str) -> Measured:
         base = _safe_rmses(r, BASELINES)
         if not base:
@@ -177,8 +176,9 @@ def rmse_vs_best_baseline(r: Comparison) -> list[Entry]:
                                + ") matched in the study")
         best = min(base, key=base.__getitem__)
         red = _reduction(_rmse(r, dsa), base[best])
-        return (f"{red:.1f} % vs {_at(r, best)} ({_over(r)})", fmt.at_least_holds(red, 35.2),
-                "baselines matched: " + ", ".join(sorted(base)))
+        verdict, reason = fmt.at_least(red, 35.2)
+        return (f"{red:.1f} % vs {_at(r, best)} ({_over(r)})", verdict,
+                f"a reduction of {reason}; baselines matched: " + ", ".join(sorted(base)))
     return _each_dsa(r, "35.2 % lower RMSE than the best baseline", "35.2 %", measure)
 
 

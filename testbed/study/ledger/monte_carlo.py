@@ -30,13 +30,14 @@ def _safe_share(r: Comparison, names: tuple[str, ...]) -> str:
 @claim(("dsa_mu", "mu_cbf"), "DSA-mu reduces RMSE vs cascaded mu-CBF by 35.5 %",
        "abstract, Table IV", "35.5 %")
 def rmse_reduction_vs_cbf(r: Comparison) -> Measured:
-    """Value: DSA-mu's RMSE [%] below mu-CBF's (Monte Carlo mean; single run beside)."""
+    """At least: DSA-mu's RMSE [%] below mu-CBF's (Monte Carlo mean; single run beside)."""
     a, b = inputs.mc_value(r, "dsa_mu", "rmse_mean_m"), inputs.mc_value(r, "mu_cbf", "rmse_mean_m")
     red = reduction_pct(a, b)
     one = reduction_pct(inputs.single(r, "dsa_mu", "rmse_m"), inputs.single(r, "mu_cbf", "rmse_m"))
+    verdict, reason = fmt.at_least(red, 35.5)
     return (f"{red:.1f} % (MC mean: dsa_mu over {inputs.over_runs(r, 'dsa_mu')}, mu_cbf over "
-            f"{inputs.over_runs(r, 'mu_cbf')}; single run {one:.1f} %)",
-            fmt.value_holds(red, 35.5), _safe_share(r, ("dsa_mu", "mu_cbf")))
+            f"{inputs.over_runs(r, 'mu_cbf')}; single run {one:.1f} %)", verdict,
+            f"a reduction of {reason}; " + _safe_share(r, ("dsa_mu", "mu_cbf")))
 
 
 @claim(("dsa_mu",), "Table V: DSA-mu RMSE 0.0080 m over 1000 runs", "Table V", "8.0 mm")
@@ -50,7 +51,7 @@ def table_v_rmse(r: Comparison) -> Measured:
 
 @claim(("dsa_mu",), "35.2 % lower RMSE than the best baseline", "Table V text", "35.2 %")
 def rmse_vs_best_baseline(r: Comparison) -> Measured:
-    """Value: DSA-mu's mean RMSE [%] below the best safety-aware baseline's (``SAFE_SET``)."""
+    """At least: DSA-mu's mean RMSE [%] below the best safety-aware baseline's (``SAFE_SET``)."""
     others = {n: inputs.mc_value(r, n, "rmse_mean_m") for n in r["controllers"] if n != "dsa_mu"}
     safe = {n: v for n, v in others.items() if n in SAFE_SET}
     if not safe:
@@ -60,10 +61,12 @@ def rmse_vs_best_baseline(r: Comparison) -> Measured:
     red = reduction_pct(inputs.mc_value(r, "dsa_mu", "rmse_mean_m"), safe[best])
     low = min(others, key=others.__getitem__)
     m = inputs.mc(r, low)
+    verdict, reason = fmt.at_least(red, 35.2)
     return (f"{red:.1f} % vs {best} ({fmt.mm(safe[best])} over {inputs.over_runs(r, best)}); "
             f"lowest RMSE of all: {low} {fmt.mm(others[low])}, h < 0 in "
-            f"{m['safety_violations']} of {m['completed']} runs", fmt.value_holds(red, 35.2),
-            "safety-aware baselines in this study: " + ", ".join(sorted(safe)))
+            f"{m['safety_violations']} of {m['completed']} runs", verdict,
+            f"a reduction of {reason}; safety-aware baselines in this study: "
+            + ", ".join(sorted(safe)))
 
 
 @claim(("dsa_mu",), "min clearance 8.0 cm", "Table V", "8.0 cm")

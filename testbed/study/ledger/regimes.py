@@ -114,9 +114,9 @@ def _value_claim(name: str) -> Claims:
            f"{paper:g} %")
     def measure(r: Comparison) -> Measured:
         ours = dict(r["worst"])[name]
+        verdict, reason = fmt.value_within(ours, paper, "%", VALUE_TOLERANCE)
         return (f"worst corner {fmt.pct(ours)}, mean {fmt.pct(dict(r['mean'])[name])}",
-                fmt.value_holds(ours, paper, VALUE_TOLERANCE),
-                f"within {100 * VALUE_TOLERANCE:g} % of the paper's")
+                verdict, reason)
 
     return measure
 

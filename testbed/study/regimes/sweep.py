@@ -118,6 +118,20 @@ def degradation(scenario: Scenario, name: str, *, interior: int = 8, seed: int =
     }
 
 
+#: What "(foreign)" marks on a progress line, said once before the first.
+FOREIGN_NOTE = ("(foreign): a design of another regime run at this point, because the point's "
+                "regime stores none of its own (docs/regimes.md)")
+
+
+def _progress(label: str, name: str, row: dict[str, Any], explained: bool) -> None:
+    """One progress line of the sweep; :data:`FOREIGN_NOTE` before the first foreign row."""
+    if row["foreign"] and not explained:
+        print(FOREIGN_NOTE, flush=True)
+    print(f"{label:>24s} {name:12s} nominal {1e3 * row['rmse_nominal_m']:.3f} mm, worst corner "
+          f"{row['worst_corner_pct']:+.1f} %, mean {row['mean_pct']:+.1f} %"
+          + (" (foreign)" if row["foreign"] else ""), flush=True)
+
+
 def run_sweep(points: Sequence[SweepPoint], controllers: Sequence[str] = SWEEP_CONTROLLERS,
               *, interior: int = 8, seed: int = 0, progress: bool = False) -> dict[str, Any]:
     """Every controller at every point; ``rows`` (one per point and controller) and ``skipped``.
@@ -126,6 +140,7 @@ def run_sweep(points: Sequence[SweepPoint], controllers: Sequence[str] = SWEEP_C
     point's regime cannot build) is listed in ``skipped`` with the reason, not run.
     """
     rows, skipped = [], []
+    explained = False  # "(foreign)" is explained at its first line
     for point in points:
         for name in controllers:
             try:
@@ -135,10 +150,8 @@ def run_sweep(points: Sequence[SweepPoint], controllers: Sequence[str] = SWEEP_C
                 continue
             rows.append({"point": point.label, **row})
             if progress:
-                print(f"{point.label:>24s} {name:12s} nominal {1e3 * row['rmse_nominal_m']:.3f} "
-                      f"mm, worst corner {row['worst_corner_pct']:+.1f} %, mean "
-                      f"{row['mean_pct']:+.1f} %" + (" (foreign)" if row["foreign"] else ""),
-                      flush=True)
+                _progress(point.label, name, row, explained)
+                explained = explained or row["foreign"]
     return {"points": [{"label": p.label, "scenario": p.scenario.to_dict(),
                         "regime": regime_name(p.scenario)} for p in points],
             "controllers": list(controllers), "interior": interior, "seed": seed,

@@ -41,6 +41,7 @@ def _ledger(rep: Reproduction) -> Table:
                   [[e["claim"], e["source"], e["paper"], e["ours"], e["verdict"], e["reason"]]
                    for e in rep.comparison["ledger"]],
                   f"Value claims hold within {VALUE_TOLERANCE:.0%} of the paper's number; "
+                  "\"at least X\" claims (a reduction by X %) when ours is at least X; "
                   "orderings when the ordering holds; bounds when satisfied.")
 
 
@@ -105,10 +106,10 @@ def _table_v(rep: Reproduction) -> Table:
     """Table V: Monte Carlo RMSE [mm], clearance and min h [cm], rates [%], CPU [ms]."""
     r = rep.comparison
     tv, cpu, d = r["table_v"], r["cpu_single_run"], r["definitions"]
-    rows = []
+    rows, labels = [], _labels(rep)
     for n in rep.controllers:
         m, c = tv[n], cpu[n]
-        rows.append([n, f"{_f(m['rmse_mean_m'], 1e3)} +- {_f(m['rmse_std_m'], 1e3)}",
+        rows.append([labels.get(n, n), f"{_f(m['rmse_mean_m'], 1e3)} +- {_f(m['rmse_std_m'], 1e3)}",
                      f"{_f(m['rmse_p2_5_m'], 1e3)} - {_f(m['rmse_p97_5_m'], 1e3)}",
                      f"{_f(m['min_clearance_min_m'], 100)} / "
                      f"{_f(m['min_clearance_mean_m'], 100)}", _f(m["min_h_min_m"], 100),
@@ -117,12 +118,19 @@ def _table_v(rep: Reproduction) -> Table:
                      f"{c['mean_ms']:.4f} / {c['p95_ms']:.4f}", _f(m["success_rate"], 100)])
     return _table("table5", f"Table V: Monte Carlo, {r['runs']} runs per controller",
                   ("controller", "RMSE mean +- std [mm]", "95 % interval [mm]",
-                   "min clearance min / mean [cm]", "min h min [cm]", "h < 0 [%]",
+                   "min clearance min / mean [cm]", "min h min [cm]", "violation (h < 0) [%]",
                    "collision [%]", "failed / diverged", "CPU mean / p95 [ms]",
                    "success [%]"), rows,
+                  f"Controllers as NAME@knob, the safety knob [m] they ran at. "
                   f"Success: {d['success_rule']}; threshold "
                   f"{_f(d['success_threshold_m'], 1e3)} mm. CPU: per-call controller wall "
                   "time of single runs (machine dependent, not part of numbers.json).")
+
+
+def _labels(rep: Reproduction) -> dict[str, str]:
+    """Each controller's ``NAME@knob`` from its Monte Carlo rows (the name without a knob)."""
+    return {str(r["controller"]): str(r.get("label") or r["controller"])
+            for r in rep.mc_rows or () if r.get("controller") is not None}
 
 
 def _paper_table_v() -> Table:
@@ -146,13 +154,14 @@ def _success_sensitivity(rep: Reproduction) -> Table:
 
 def _scenarios(rep: Reproduction) -> Table:
     """One seeded run per scenario and controller: errors, min h, clearance [mm], flags."""
-    rows = [[sc, n, _f(m["rmse_m"], 1e3), _f(m["max_error_m"], 1e3), _f(m["min_h_m"], 1e3),
-             _f(m["min_clearance_m"], 1e3), _f(m["collision"]), _f(m["diverged"]),
+    rows = [[sc, m.get("label") or n, _f(m["rmse_m"], 1e3), _f(m["max_error_m"], 1e3),
+             _f(m["min_h_m"], 1e3), _f(m["min_clearance_m"], 1e3),
+             _f(m.get("safety_violation")), _f(m["collision"]), _f(m["diverged"]),
              _f(m["settling_time_s"]), _f(m["saturation_fraction"], 100)]
             for sc, per in rep.scenarios.items() for n, m in per.items()]
     return _table("scenarios", "Every scenario, one seeded run per controller",
                   ("scenario", "controller", "RMSE [mm]", "max error [mm]", "min h [mm]",
-                   "min clearance [mm]", "collision", "diverged", "settling [s]",
+                   "min clearance [mm]", "violation", "collision", "diverged", "settling [s]",
                    "torque saturated [%]"), rows,
                   f"Seed {rep.config.seed}; scenario definitions in docs/formulation.md, "
                   "section 4." + (f" Quick mode: every scenario cut to {QUICK_DURATION_S:g} s."

@@ -13,12 +13,13 @@ from pathlib import Path
 from typing import Any
 
 from testbed.scenarios import Scenario
+from testbed.study.compare.study import MONTE_CARLO_RUNS
 from testbed.study.frontier.matched.records import P_STAR, SearchSettings
 from testbed.study.frontier.matched.study import TRACKING_RUNS
 
 #: Monte Carlo runs per controller of the default reproduction (the paper's Table V has 1000:
 #: ``--runs 1000``; the committed reference report states what it used).
-DEFAULT_RUNS = 200
+DEFAULT_RUNS = MONTE_CARLO_RUNS
 #: Simulations per design of the falsification stage (``--falsify-budget``).
 DEFAULT_FALSIFY_BUDGET = 60
 #: The matched study in ``--quick`` mode: a smoke run of the strongest and the paper's DSA-mu

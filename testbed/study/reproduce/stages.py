@@ -30,6 +30,7 @@ from pathlib import Path
 
 from testbed.errors import ReproduceError
 from testbed.scenarios.names import plain_name
+from testbed.study import fmt
 from testbed.study.falsify.search import falsify
 from testbed.study.falsify.store import write_falsify
 from testbed.study.frontier.matched.figure import figure as matched_figure
@@ -109,8 +110,8 @@ def matched_stage(rep: Reproduction) -> None:
     settings = SearchSettings(p_star=cfg.level, seed=cfg.seed,
                               **{"block_runs": cfg.block_runs, **quick})
     tracking = min(cfg.tracking_runs, QUICK_TRACKING_RUNS) if cfg.quick else cfg.tracking_runs
-    progress = (lambda name: print(f"[reproduce] matching {name}", file=sys.stderr,
-                                   flush=True)) if cfg.progress else None
+    progress = fmt.countdown(len(names), lambda line: print(
+        f"[reproduce] {line}", file=sys.stderr, flush=True)) if cfg.progress else None
     data = matched_study(cfg.out / MATCHED / "campaigns", rep.scenario, names,
                          settings=settings, tracking_runs=tracking, progress=progress,
                          warn=lambda message: print(message, file=sys.stderr))
