@@ -65,10 +65,15 @@ def default_omega(p: control.StateSpace) -> FloatArray:
     return np.logspace(np.log10(lo), np.log10(float(w[-1])), _DEFAULT_NFREQ)
 
 
-def certify(cl: control.StateSpace, fits: list[control.StateSpace] | None,
-            layout: ChannelLayout) -> float:
-    """``ab13dd`` norm of the D-scaled closed loop ``D_L F_l(P, K) D_R^-1`` (a bound on mu)."""
-    return hinf_norm(scaled_plant(cl, fits, layout))[0]
+def certify(p: control.StateSpace, k: control.StateSpace, nmeas: int, ncon: int,
+            fits: list[control.StateSpace] | None, layout: ChannelLayout) -> float:
+    """``ab13dd`` norm of the D-scaled closed loop ``D_L F_l(P, K) D_R^-1`` (a bound on mu).
+
+    Formed as ``F_l(D_L P D_R, K)``, the plant scaled before the loop is closed (as the K
+    step verifies it): scaling the closed loop instead stacks the D states onto the loop's
+    near-cancelling slow modes, and that realization's gain near DC loses digits.
+    """
+    return hinf_norm(scaled_plant(p, fits, layout).lft(k, nu=ncon, ny=nmeas))[0]
 
 
 def reduce_to_tolerance(p: control.StateSpace, k: control.StateSpace, nmeas: int, ncon: int,

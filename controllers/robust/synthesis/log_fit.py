@@ -8,7 +8,11 @@ peak by more than ``fit_tol``; (K) a line search over the extrapolated scalings 
 verified H-inf synthesis each, and the lowest gamma kept. Plain D-K (``beta = 0``) moves slowly on
 problems whose optimal closed loop is flat in frequency (each K step gains what the D step freed,
 and the D step frees little); the extrapolation follows the direction the scalings are drifting
-in. Continuous time only. See ``docs/robust-synthesis.md``.
+in. Every K step runs on the conditioned plant and bisects a failed gamma up to the previous
+K's scaled norm (:mod:`controllers.robust.synthesis.k_step`); after the loop, the direct D
+search (:mod:`controllers.robust.synthesis.d_search`, ``DKProblem.search`` evaluations) starts
+from the best iterate's fits and makes one more row. Continuous time only. See
+``docs/robust-synthesis.md``.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import control
 import numpy as np
@@ -36,10 +41,11 @@ from controllers.robust.scalings.dfit import (
     scaled_sigma,
     to_systems,
 )
-from controllers.robust.scalings.dscale import scaled_plant
 from controllers.robust.statespace.freqresp import freqresp_batch
 from controllers.robust.synthesis.closed_loop import analyze
-from controllers.robust.synthesis.hinf import HinfResult, hinfsyn_verified
+from controllers.robust.synthesis.d_search import search_scalings
+from controllers.robust.synthesis.hinf import HinfResult
+from controllers.robust.synthesis.k_step import k_step
 from controllers.robust.synthesis.records import (
     DKBest,
     DKProblem,
@@ -89,7 +95,7 @@ def iterate_log(prob: DKProblem, w: FloatArray, max_iter: int, tol: float) -> tu
         stop = it == max_iter or converged(history + [_record(it, hres, bounds, fit, mu_fit,
                                                                 fits_after, w, 0.0, t0)], tol)
         if not stop:
-            nxt = _line_search(prob, fit, used, mu_fit, w)
+            nxt = _line_search(prob, fit, used, mu_fit, w, hres.K)
         rec = _record(it, hres, bounds, fit, mu_fit, fits_after, w,
                       math.nan if nxt is None else nxt[2], t0)
         history.append(rec)
@@ -101,7 +107,40 @@ def iterate_log(prob: DKProblem, w: FloatArray, max_iter: int, tol: float) -> tu
         hres, used, _ = nxt
         t0 = time.perf_counter()
     assert best is not None
+    if prob.search > 0 and best_data[4].x.size:
+        found = _search(prob, best, best_data, len(history) + 1, history[best.it - 1].mu_fit)
+        history.append(found[2])
+        if found[0].mu < best.mu:
+            best, best_data = found[0], found[1]
     return history, dataclasses.replace(best, fits_wide=_wide_fits(prob, *best_data)), w
+
+
+def _search(prob: DKProblem, best: DKBest, data: tuple[Any, ...], it: int,
+            ref: float) -> tuple[DKBest, tuple[Any, ...], MusynIteration]:
+    """The direct D search from the best iterate's fits, its verified K step and mu step.
+
+    Returns the search's iterate (as :class:`DKBest`, for the caller to keep when its mu is
+    lower), its analysis data and its progress row (``ref``: the best iterate's fitted peak).
+    """
+    t0 = time.perf_counter()
+    cl, bounds, m, w, fit = data
+    box = np.concatenate([w, w[-1] * _WIDEN])
+    found = search_scalings(prob.P, prob.layout, prob.nmeas, prob.ncon, fit, box,
+                            prob.search, ref)
+    hres = _k_step(prob, found.fit, found.gamma, None, best.K)
+    if hres is None:  # not even the best K on the found scalings: report the start again
+        hres = _k_step(prob, fit, ref, None, best.K)
+    assert hres is not None
+    cl = prob.P.lft(hres.K, nu=prob.ncon, ny=prob.nmeas)
+    bounds, m, w = analyze(cl, prob.structure, w, prob.dt)
+    after, mu_fit = _d_step(prob, _FitData(w, m, np.asarray(bounds.upper),
+                                            np.asarray(bounds.d)[:, :-1], bounds.peak), found.fit)
+    rec = dataclasses.replace(_record(it, hres, bounds, after, mu_fit, to_systems(after), w,
+                                      math.nan, t0), evals=found.evals)
+    report(rec, prob.verbose)
+    iterate = DKBest(bounds.peak, hres.K, it, to_systems(found.fit), to_systems(after),
+                     hres.gamma)
+    return iterate, (cl, bounds, m, w, after), rec
 
 
 def _wide_fits(prob: DKProblem, cl: control.StateSpace, bounds: MuBounds, m: ComplexArray,
@@ -204,7 +243,8 @@ def _d_step(prob: DKProblem, data: _FitData, used: DFit | None) -> tuple[DFit, f
 
 
 def _line_search(prob: DKProblem, fit: DFit, used: DFit | None, mu_fit: float,
-                 w: FloatArray) -> tuple[HinfResult, DFit, float] | None:
+                 w: FloatArray, k_prev: control.StateSpace) -> tuple[HinfResult, DFit,
+                                                                     float] | None:
     """K steps on the extrapolated scalings; the lowest gamma's ``(K step, scalings, beta)``.
 
     ``beta = 0`` and 1 are always tried (when ``used`` has the order of ``fit``), larger steps
@@ -215,7 +255,7 @@ def _line_search(prob: DKProblem, fit: DFit, used: DFit | None, mu_fit: float,
         if beta > 0 and (used is None or used.order != fit.order or fit.x.size == 0):
             break
         cand = fit if beta == 0 else extrapolate(fit, used, beta, w)  # type: ignore[arg-type]
-        hres = _k_step(prob, cand, mu_fit, None if beta == 0 else _CANDIDATE_EVALS)
+        hres = _k_step(prob, cand, mu_fit, None if beta == 0 else _CANDIDATE_EVALS, k_prev)
         if hres is None:
             continue
         if best is not None and hres.gamma >= best[0].gamma and beta > 1.0:
@@ -226,21 +266,20 @@ def _line_search(prob: DKProblem, fit: DFit, used: DFit | None, mu_fit: float,
 
 
 def _k_step(prob: DKProblem, fit: DFit | None, ref: float | None,
-            max_evals: int | None = None) -> HinfResult | None:
-    """Verified H-inf synthesis on ``D_L P D_R`` (None when it fails on scaled plants).
+            max_evals: int | None = None,
+            k_prev: control.StateSpace | None = None) -> HinfResult | None:
+    """Verified H-inf synthesis on the conditioned ``D_L P D_R`` (:func:`k_step`).
 
     ``ref``: the fitted peak of the scalings, which brackets gamma (the previous K reaches
-    about ``ref`` on this plant). ``max_evals`` caps the SLICOT calls (an extrapolated
-    candidate that needs more is not worth them). The unscaled first step re-raises.
+    about ``ref`` on this plant); a failed bracket is bisected up to ``k_prev``'s scaled norm,
+    and ``k_prev`` is the outcome when nothing below verifies. ``max_evals`` caps the SLICOT
+    calls of the bracket (an extrapolated candidate that needs more is not worth them). The
+    unscaled first step re-raises; None when a later one fails with no ``k_prev``.
     """
-    ps = scaled_plant(prob.P, None if fit is None else to_systems(fit), prob.layout)
-    kopts = dict(prob.hopts)
-    if ref is not None and "gamma_max" not in prob.hopts:
-        kopts.update(gamma_max=1.05 * ref, gamma_min=0.8 * ref)
-    if max_evals is not None:
-        kopts.update(max_evals=max_evals, raise_gamma=False)
+    fits = None if fit is None else to_systems(fit)
     try:
-        return hinfsyn_verified(ps, prob.nmeas, prob.ncon, **kopts)
+        return k_step(prob.P, fits, prob.layout, prob.nmeas, prob.ncon, prob.hopts, ref,
+                      k_prev, max_evals)
     except (SynthesisError, RobustControlError) as exc:
         if fit is None:
             raise

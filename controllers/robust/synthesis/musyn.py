@@ -1,25 +1,21 @@
 """Mu-synthesis by D-K iteration, like MATLAB's ``musyn``.
 
-Each iteration: (K) verified H-inf synthesis on the D-scaled plant ``D_L P D_R``;
-(mu) ``mussv`` of ``F_l(P, K)`` on the grid, refined near the peak; (D) a stable
-minimum-phase fit of every D scaling. Two D steps:
-
-* ``fit_method="log"`` (the default for ``fit_order="auto"`` in continuous time):
-  log-magnitude fits refined on the scaled-norm excess, the order raised while the fitted
-  peak exceeds the mu peak by more than ``fit_tol``, and a line search over extrapolated
-  scalings (:mod:`controllers.robust.synthesis.log_fit`);
-* ``fit_method="sb10yd"`` (the default for a fixed ``fit_order`` or a discrete plant, so
-  fixed-order designs keep their results): SLICOT ``sb10yd`` magnitude fits, the order
-  raised until the fitted scalings reproduce the exact ones within ``fit_tol``.
-
-``constant_blocks=``: D-K against time-varying blocks, their D held constant over frequency
-(:mod:`controllers.robust.synthesis.time_varying`). The best iteration (lowest mu peak, or
-bound) is returned, certified by ``ab13dd`` on the D-scaled closed loop, optionally reduced by
-balanced truncation (to an order, or to the lowest order whose mu peak stays within
-``reduce_tol``). See ``docs/robust-synthesis.md``. The D scalings live in
-:mod:`controllers.robust.scalings.dscale` and :mod:`controllers.robust.scalings.dfit`, the mu
-step and the certificate in :mod:`controllers.robust.synthesis.closed_loop`, the records in
-:mod:`controllers.robust.synthesis.records`; this module runs the sb10yd loop and dispatches.
+Each iteration: (K) verified H-inf synthesis on the D-scaled plant ``D_L P D_R``; (mu)
+``mussv`` of ``F_l(P, K)`` on the grid, refined near the peak; (D) a stable minimum-phase fit
+of every D scaling. ``fit_method="log"`` (the default for ``fit_order="auto"`` in continuous
+time): log-magnitude fits, an extrapolating line search, K steps on the conditioned plant that
+bisect a failed gamma (:mod:`~controllers.robust.synthesis.log_fit`,
+:mod:`~controllers.robust.synthesis.k_step`), then a direct search of the D that minimizes the
+scaled H-inf optimum (``d_search``, :mod:`~controllers.robust.synthesis.d_search`).
+``fit_method="sb10yd"`` (a fixed ``fit_order`` or a discrete plant, so fixed-order designs
+keep their results): SLICOT ``sb10yd`` fits, the order raised until they reproduce the exact
+D within ``fit_tol``. ``constant_blocks=``: D held constant on time-varying blocks
+(:mod:`~controllers.robust.synthesis.time_varying`). The best iterate (lowest mu peak) is
+returned, certified by ``ab13dd`` on the D-scaled closed loop, optionally reduced by balanced
+truncation (``reduce_order``, ``reduce_tol``). The mu step and the certificate live in
+:mod:`~controllers.robust.synthesis.closed_loop`, the records in
+:mod:`~controllers.robust.synthesis.records`; this module runs the sb10yd loop and dispatches.
+See ``docs/robust-synthesis.md``.
 """
 
 from __future__ import annotations
@@ -47,6 +43,7 @@ from controllers.robust.synthesis.closed_loop import (
     default_omega,
     reduce_to_tolerance,
 )
+from controllers.robust.synthesis.d_search import search_budget
 from controllers.robust.synthesis.hinf import HinfResult, hinfsyn_verified
 from controllers.robust.synthesis.log_fit import iterate_log
 from controllers.robust.synthesis.records import (
@@ -87,6 +84,7 @@ def musyn(
     fit_method: FitMethod = "auto",
     reduce_tol: float | None = None,
     constant_blocks: Sequence[int] | None = None,
+    d_search: int | None = None,
 ) -> MusynResult:
     """Mu-synthesis by D-K iteration.
 
@@ -135,6 +133,12 @@ def musyn(
     constant_blocks : sequence of int, optional
         BLK rows (0-based) whose D is constant (time-varying blocks), the performance block
         (last) then too; sb10yd fits. ``gamma`` certifies that bound, ``mu_peak`` is LTI mu.
+    d_search : int, optional
+        Evaluations of the direct D search after the loop ("log" path only;
+        :mod:`controllers.robust.synthesis.d_search`): the H-inf optimum of the scaled plant
+        minimized over the D fits' parameters, its K verified, its mu one more history row.
+        Default :data:`~controllers.robust.synthesis.d_search.DEFAULT_BUDGET` on the "log"
+        path; 0 switches it off.
 
     Returns
     -------
@@ -158,7 +162,8 @@ def musyn(
     hopts: dict[str, Any] = {"backoff": _DEFAULT_K_BACKOFF}
     hopts.update(hinf_options or {})
     prob = DKProblem(P, nmeas, ncon, structure, channel_layout(structure), discrete, dt,
-                     fit_order, max_fit_order, tol_fit, hopts, verbose)
+                     fit_order, max_fit_order, tol_fit, hopts, verbose,
+                     search_budget(d_search, method))
     if verbose:
         print(HEADER)
     loop = _iterate if method == "sb10yd" else iterate_log
@@ -176,12 +181,9 @@ def _pick_method(fit_method: str, fit_order: int | Literal["auto"],
         raise RobustControlError("musyn: constant_blocks uses the sb10yd fits, not 'log'")
     if fit_method == "auto":
         return "log" if fit_order == "auto" and not discrete and not held else "sb10yd"
-    if fit_method == "log" and discrete:
-        raise RobustControlError("musyn: fit_method='log' needs a continuous plant; use "
-                                 "'sb10yd' (or 'auto') for discrete ones")
-    if fit_method not in ("log", "sb10yd"):
-        raise RobustControlError(
-            f"musyn: fit_method must be 'auto', 'log' or 'sb10yd', got {fit_method!r}")
+    if fit_method not in ("log", "sb10yd") or (fit_method == "log" and discrete):
+        raise RobustControlError(f"musyn: fit_method must be 'auto', 'log' or 'sb10yd' ('log' "
+                                 f"needs a continuous plant), got {fit_method!r}")
     return fit_method  # type: ignore[return-value]
 
 
@@ -206,10 +208,9 @@ def _check_args(P: control.StateSpace, nmeas: int, ncon: int, blk: BlockStructur
         )
     if fit_order != "auto" and (not isinstance(fit_order, int) or fit_order < 0):
         raise RobustControlError(f"musyn: fit_order must be 'auto' or an int >= 0: {fit_order!r}")
-    if reduce[0] is not None and reduce[1] is not None:
-        raise RobustControlError("musyn: give reduce_order or reduce_tol, not both")
-    if reduce[1] is not None and not reduce[1] >= 0:
-        raise RobustControlError(f"musyn: reduce_tol must be >= 0, got {reduce[1]}")
+    if (reduce[0] is not None and reduce[1] is not None) or not (reduce[1] or 0) >= 0:
+        raise RobustControlError(f"musyn: give reduce_order or reduce_tol (>= 0), not both; "
+                                 f"got {reduce}")
     return structure
 
 
@@ -249,8 +250,7 @@ def _k_step(prob: DKProblem, fits: list[control.StateSpace] | None,
     except (SynthesisError, RobustControlError) as exc:
         if not history:
             raise
-        # A later K step can fail on the D-scaled plant (e.g. a fitted D with a pole at the
-        # origin makes it unstabilizable): keep the best iteration so far and stop.
+        # a later step can fail (a fitted D pole at the origin): keep the best, stop
         _LOG.warning("musyn: stopping at iteration %d, K step failed: %s", it, exc)
         if prob.verbose:
             print(f"{it:5d}  K step failed on the scaled plant, stopping: {exc}")
@@ -294,6 +294,7 @@ def _finish(prob: DKProblem, history: list[MusynIteration], best: DKBest, w: Flo
     bounds, _, w = analyze(cl, prob.structure, w, prob.dt)
     candidates = [best.fits_used, best.fits_after] + (
         [best.fits_wide] if best.fits_wide is not None else [])
-    gamma = min(certify(cl, f, prob.layout) for f in candidates)
+    gamma = min(certify(prob.P, k_final, prob.nmeas, prob.ncon, f, prob.layout)
+                for f in candidates)
     return MusynResult(K=k_final, mu_peak=bounds.peak, gamma=gamma, history=history,
                        best_iteration=best.it, omega=w, bounds=bounds)

@@ -55,6 +55,9 @@ class MusynIteration:
         Extrapolation ``beta`` of the D scalings chosen by the line search for the next K
         step, ``D = D_fit (D_fit / D_used)^beta`` in parameter space (0: the plain fit; nan
         on the sb10yd path and after the last iteration).
+    evals : int
+        Evaluations of the direct D search (:mod:`controllers.robust.synthesis.d_search`)
+        that made this row's scalings (0: a D-K iteration).
 
     """
 
@@ -68,6 +71,7 @@ class MusynIteration:
     seconds: float
     fit_error: float = math.nan
     step: float = math.nan
+    evals: int = 0
 
 
 @dataclass(frozen=True)
@@ -120,6 +124,7 @@ class DKProblem:
     fit_tol: float
     hopts: dict[str, Any]  # keyword arguments of hinfsyn_verified
     verbose: bool
+    search: int = 0  # evaluations of the direct D search after the loop (log path; 0: none)
 
 
 @dataclass(frozen=True)

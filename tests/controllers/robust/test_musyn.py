@@ -60,7 +60,8 @@ def test_controller_stabilizes_and_recomputed_mu_matches(result: MusynResult) ->
 
 
 def test_reduced_controller_is_rechecked() -> None:
-    res = musyn(distillation_plant(), 2, 2, BLK, max_iter=2, reduce_order=10, verbose=False)
+    res = musyn(distillation_plant(), 2, 2, BLK, max_iter=2, reduce_order=10, verbose=False,
+                d_search=0)
     assert res.K.nstates <= 10
     cl = distillation_plant().lft(res.K, nu=2, ny=2)
     assert is_stable(cl)
@@ -71,7 +72,7 @@ def test_reduced_controller_is_rechecked() -> None:
 
 
 def test_progress_table_printed(capsys: pytest.CaptureFixture[str]) -> None:
-    musyn(distillation_plant(), 2, 2, BLK, max_iter=1)
+    musyn(distillation_plant(), 2, 2, BLK, max_iter=1, d_search=0)
     out = capsys.readouterr().out.splitlines()
     assert out[0].split()[:3] == ["Iter", "K", "step"]
     assert out[1].split()[0] == "1"
@@ -114,12 +115,12 @@ def test_failed_later_k_step_returns_the_best_iteration(monkeypatch) -> None:
     assert res.mu_peak <= min(h.mu_upper for h in res.history) * 1.01
 
 
-def test_log_path_stops_when_every_k_candidate_fails(monkeypatch) -> None:
-    """The line search skips failed candidates; when all fail the best iteration is kept."""
-    import controllers.robust.synthesis.log_fit as dk_log
+def test_log_path_keeps_the_previous_k_when_every_k_step_fails(monkeypatch) -> None:
+    """When SLICOT verifies nothing on the scaled plants, each step keeps the previous K."""
+    import controllers.robust.synthesis.k_step as ks
     from controllers.robust.errors import SynthesisError
 
-    real = dk_log.hinfsyn_verified
+    real = ks.hinfsyn_verified
     calls = {"n": 0}
 
     def flaky(*args, **kwargs):
@@ -128,23 +129,32 @@ def test_log_path_stops_when_every_k_candidate_fails(monkeypatch) -> None:
             raise SynthesisError("injected failure")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(dk_log, "hinfsyn_verified", flaky)
-    res = musyn(distillation_plant(), 2, 2, BLK, max_iter=5, verbose=False)
-    assert len(res.history) == 1 and res.best_iteration == 1
+    monkeypatch.setattr(ks, "hinfsyn_verified", flaky)
+    res = musyn(distillation_plant(), 2, 2, BLK, max_iter=5, verbose=False, d_search=0)
+    assert len(res.history) == 3 and res.best_iteration == 1  # no progress: the tol rule
+    for h in res.history:  # the same K, its mu again
+        assert h.mu_upper == pytest.approx(res.history[0].mu_upper, rel=1e-3)
     assert res.mu_peak == pytest.approx(res.history[0].mu_upper, rel=5e-3)
 
 
-def test_default_reaches_the_textbook_optimum(result: MusynResult) -> None:
-    """mu <= 1 (S&P: 0.9975 after nine iterations, 0.974 with optimal D), stable loop."""
-    assert result.mu_peak <= 1.0
-    assert result.mu_peak >= 0.974 * (1 - 1e-3)  # no controller beats the optimal-D bound
-    assert is_stable(distillation_plant().lft(result.K, nu=2, ny=2))
-    for h in result.history:  # every row reports the fit order, its error and K's order
-        assert len(h.fit_orders) == 2 and all(o >= 0 for o in h.fit_orders)
-        assert 0.0 <= h.fit_error < 1.0
-        assert h.mu_fit >= h.mu_upper * (1 - 1e-6)  # fitted D cannot beat the optimal D
-        assert h.mu_fit <= h.mu_upper * 1.01
-    assert result.K.nstates == result.history[result.best_iteration - 1].controller_order
+def test_default_beats_the_textbook_dk(result: MusynResult) -> None:
+    """Below the textbook's D-K (0.9975 after nine iterations), the D search's row the best.
+
+    No controller's mu is below its own lower bound (the bounds of the returned loop).
+    """
+    assert result.mu_peak <= 0.9975
+    assert result.history[-1].evals > 0 and result.best_iteration == len(result.history)
+    assert result.mu_peak >= result.bounds.peak_lower * (1 - 1e-9)
+
+
+@pytest.mark.slow
+def test_longer_d_search_reaches_the_optimal_d_value() -> None:
+    """Within 1 % of S&P's optimal-D value 0.974 with 400 evaluations of the D search."""
+    res = musyn(distillation_plant(), 2, 2, BLK, verbose=False, d_search=400)
+    assert res.mu_peak <= 0.974 * 1.01
+    w = np.logspace(-6, 4, 2000)
+    fresh = mussv(freqresp_batch(distillation_plant().lft(res.K, nu=2, ny=2), w), BLK, w)
+    assert fresh.peak <= res.gamma * (1 + 1e-6) and fresh.peak <= 0.974 * 1.01
 
 
 def test_reduce_to_tolerance_keeps_mu(result: MusynResult) -> None:
