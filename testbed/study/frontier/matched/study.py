@@ -62,8 +62,8 @@ ROLES: dict[str, str] = {
 #: values (it and one grid step below); anywhere else the search brackets from it, so a start
 #: changes the search's cost, not its rule. Designs not listed start at the registry's knob.
 SEARCH_START_M: dict[str, float] = {
-    "dsa_mu_task": 0.021, "mu_cbf_aw": 0.0165, "mu_proj": 0.0165, "pd_repulsive": 0.0305,
-    "dsa_mu": 0.027, "mu_cbf": 0.0165,
+    "dsa_mu_task": 0.021, "mu_cbf_aw": 0.016, "mu_proj": 0.017, "mpc_task": 0.016,
+    "pd_repulsive": 0.0305, "dsa_mu": 0.027, "mu_cbf": 0.0165, "mpc": 0.016,
 }
 #: Full-length runs behind each design's tracking numbers.
 TRACKING_RUNS = 200
