@@ -295,7 +295,8 @@ def test_committed_reference_report_is_small_and_complete() -> None:
     """docs/reference-report/ is committed (README, docs/report.md): missing, this fails."""
     require_files(REFERENCE, "index.html", "numbers.json")
     files = [p for p in REFERENCE.rglob("*") if p.is_file()]
-    assert sum(p.stat().st_size for p in files) < 2.5e6
+    # 2.6 MB with the matched study (its matched.json, every knob value tried: 0.3 MB)
+    assert sum(p.stat().st_size for p in files) < 3.0e6
     assert not [p for p in files if p.suffix in (".mp4", ".svg", ".parquet")]
     assert missing_references(REFERENCE) == []
     assert "QUICK MODE" not in (REFERENCE / "index.html").read_text()
