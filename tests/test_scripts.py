@@ -83,8 +83,10 @@ def test_custom_scenario_metrics_and_video_match_a_direct_run(tmp_path: Path) ->
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     reference = json.loads(json.dumps(direct.metrics))
     assert metrics.keys() == reference.keys()
-    for key in reference.keys() - set(TIMINGS):
+    # code_version names the sources each process imported (one checkout in CI: equal)
+    for key in reference.keys() - {*TIMINGS, "code_version"}:
         assert same(metrics[key], reference[key]), key
+    assert metrics["code_version"].startswith("0.1.0+")
     assert metrics["mass_scale"] == metrics["inertia_scale"] == [1.2, 1.2, 1.2]
     # The certified design stays outside the safety ring at the heavy corner.
     assert not metrics["diverged"] and metrics["min_h_m"] >= 0 and not metrics["safety_violation"]
