@@ -15,7 +15,6 @@ line per design, exit status 1 if one would not load::
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -30,6 +29,7 @@ from testbed.cli.arguments import (
 )
 from testbed.cli.regimes import force_option, gate
 from testbed.errors import ControllerError, TestbedError
+from testbed.scenarios.names import plain_name
 
 
 def add_command(subparsers: Any) -> None:
@@ -124,11 +124,10 @@ def _with_knob(controller: Any, margin: float | None) -> Any:
 def folder_name(name: str) -> str:
     """The folder of controller ``name``'s files under ``--out``: one plain name, never a path.
 
-    ``../mine/K.npz`` -> ``mine_K.npz``: separators and dots at the ends go, so no controller
-    name or path can place a file outside ``--out``.
+    ``../mine/K.npz`` -> ``mine_K.npz`` (:func:`testbed.scenarios.names.plain_name`, the one
+    rule): no controller name or path can place a file outside ``--out``.
     """
-    flat = re.sub(r"[^A-Za-z0-9_.@+=-]+", "_", name).strip("._") or "controller"
-    return re.sub(r"\.{2,}", ".", flat)
+    return plain_name(name, "controller")
 
 
 def _folders(names: list[str]) -> list[str]:
