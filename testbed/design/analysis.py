@@ -21,6 +21,8 @@ min h ~= alpha h_act - (1 - alpha) depth. It is given at DC and at the obstacle-
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +35,7 @@ from controllers.robust.mu.mussv import mussv
 from controllers.robust.statespace.freqresp import freqresp_batch
 from controllers.robust.statespace.hygiene import hinf_norm
 from testbed.design.certificates import ROLES, as_dict, certificate
-from testbed.design.stored import load_analysis
+from testbed.design.stored import analysis_file, load_analysis
 from testbed.design.velocity.designs import DESIGNS
 
 #: The paper's Table III: ||T_zw||_inf, mu peak, robust stability.
@@ -52,8 +54,38 @@ def _perf_channels(blk: list[list[int]]) -> tuple[int, int]:
     return sum(r[0] for r in rows), sum(r[1] for r in rows)
 
 
+def _files_key(directory: Path, *names: str) -> tuple[tuple[str, int, int], ...]:
+    """What a design's analysis rests on: its stored files, by path, size and mtime [ns]."""
+    out = []
+    for name in names:
+        for path in (analysis_file(directory, name), Path(directory) / f"{name}.npz"):
+            st = path.stat() if path.is_file() else None
+            out.append((str(path), st.st_size if st else -1, st.st_mtime_ns if st else -1))
+    return tuple(out)
+
+
+def _cached(compute: Callable[[str, Path], dict[str, Any]], key: tuple[Any, ...], name: str,
+            directory: Path) -> dict[str, Any]:
+    """``compute(name, directory)`` once per ``key`` in this process; a deep copy each call.
+
+    The comparison and the analysis stage of ``reproduce`` analyse the same stored designs;
+    a design's files changed in between (a new synthesis) change the key.
+    """
+    if key not in _CACHE:
+        _CACHE[key] = compute(name, directory)
+    return copy.deepcopy(_CACHE[key])
+
+
+_CACHE: dict[tuple[Any, ...], dict[str, Any]] = {}
+
+
 def design_robustness(name: str, directory: Path = SYNTHESIZED_DIR) -> dict[str, Any]:
-    """Table III row of one design on its own certified model."""
+    """Table III row of one design on its own certified model (computed once per files)."""
+    directory = Path(directory)
+    return _cached(_design_robustness, ("own", _files_key(directory, name)), name, directory)
+
+
+def _design_robustness(name: str, directory: Path) -> dict[str, Any]:
     stored = load_analysis(directory, name)
     n_sys: ct.StateSpace = stored["N"]
     blk = stored["blk"]
@@ -81,6 +113,13 @@ def design_robustness(name: str, directory: Path = SYNTHESIZED_DIR) -> dict[str,
 
 
 def common_robustness(name: str, directory: Path = SYNTHESIZED_DIR) -> dict[str, float]:
+    """Mu of a design's tracking part on the classical-mu model (computed once per files)."""
+    directory = Path(directory)
+    return _cached(_common_robustness, ("common", _files_key(directory, name, "mu")), name,
+                   directory)
+
+
+def _common_robustness(name: str, directory: Path) -> dict[str, float]:
     """Mu of a design's tracking part on the classical-mu model (Delta_p + tracking)."""
     common = load_analysis(directory, "mu")
     p: ct.StateSpace = common["P"]

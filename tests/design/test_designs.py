@@ -194,3 +194,29 @@ def test_regenerating_reproduces_the_stored_peak(name: str, context) -> None:
     design = synthesize(name, context, verbose=False)
     stored = load_lti(SYNTHESIZED_DIR / f"{name}.npz").metadata["synthesis"]["mu_peak"]
     assert design.synthesis["mu_peak"] == pytest.approx(stored, rel=0.02)
+
+
+def test_the_robustness_analysis_runs_once_per_stored_files(tmp_path, monkeypatch) -> None:
+    """compare and the analysis stage share one computation; a changed file computes again."""
+    import os
+    import shutil
+
+    from testbed.design import analysis
+
+    for suffix in (".npz", ".json", ".plant.npz"):
+        shutil.copy(SYNTHESIZED_DIR / f"mu{suffix}", tmp_path / f"mu{suffix}")
+    calls = []
+    real = analysis._design_robustness
+
+    def counted(name, directory):
+        calls.append(name)
+        return real(name, directory)
+
+    monkeypatch.setattr(analysis, "_design_robustness", counted)
+    first = analysis.design_robustness("mu", tmp_path)
+    first["mu_upper"].clear()  # a caller's edit does not reach the cache
+    again = analysis.design_robustness("mu", tmp_path)
+    assert calls == ["mu"] and len(again["mu_upper"]) == len(analysis.GRID)
+    st = (tmp_path / "mu.plant.npz").stat()
+    os.utime(tmp_path / "mu.plant.npz", ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    assert analysis.design_robustness("mu", tmp_path) == again and calls == ["mu", "mu"]
