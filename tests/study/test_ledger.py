@@ -411,23 +411,28 @@ def test_hinf_norm_ordering(changes, verdict, reason) -> None:
     check(changes, "||T_zw||_inf", verdict, reason)
 
 
+#: The robust-stability line names its certificate: LTI mu covers frozen blocks only.
+RS = "RS mu peak (common model; LTI mu: frozen blocks only)"
+
+
 @pytest.mark.parametrize(("changes", "verdict", "reason", "ours"), [
     pytest.param([], NC, "mu RS mu 0.077 < 1: holds; " + MU_CBF_OUT + ": not comparable; "
                  "dsa_mu RS mu 0.169 < 1: holds",
-                 "RS mu peak (common model): mu 0.077, mu_cbf not analysed, dsa_mu 0.169",
+                 RS + ": mu 0.077, mu_cbf not analysed, dsa_mu 0.169",
                  id="mu-CBF not analysed"),
     pytest.param(MU_CBF_ANALYSED, H, "mu RS mu 0.077 < 1: holds; mu_cbf RS mu 0.700 < 1: "
                  "holds; dsa_mu RS mu 0.169 < 1: holds",
-                 "RS mu peak (common model): mu 0.077, mu_cbf 0.700, dsa_mu 0.169",
+                 RS + ": mu 0.077, mu_cbf 0.700, dsa_mu 0.169",
                  id="all analysed"),
     pytest.param([rob("dsa_mu", "common_rs_mu_peak", 1.2),
                   rob("dsa_mu", "robust_stability", False)], NO,
                  "mu RS mu 0.077 < 1: holds; " + MU_CBF_OUT + ": not comparable; dsa_mu RS mu "
                  "1.200 < 1: does not hold",
-                 "RS mu peak (common model): mu 0.077, mu_cbf not analysed, dsa_mu 1.200",
+                 RS + ": mu 0.077, mu_cbf not analysed, dsa_mu 1.200",
                  id="DSA-mu not robust"),
 ])
 def test_robust_stability(changes, verdict, reason, ours) -> None:
+    """The line names its certificate's kind: LTI mu covers frozen blocks only."""
     assert check(changes, "robust stability", verdict, reason)["ours"] == ours
 
 

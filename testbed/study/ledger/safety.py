@@ -190,6 +190,10 @@ def hinf_norm_ordering(r: Comparison) -> Measured:
     return " / ".join(f"{v:.3f}" for v in ours.values()), verdict, reason
 
 
+#: What the robust-stability line's numbers certify (the time-varying bounds: robustness.md).
+RS_CERTIFICATE = "RS mu peak (common model; LTI mu: frozen blocks only)"
+
+
 @claim(("mu", "mu_cbf", "dsa_mu"), "robust stability: yes for mu, mu-CBF, DSA-mu",
        "Table III, IV", "yes")
 def robust_stability(r: Comparison) -> Measured:
@@ -205,4 +209,4 @@ def robust_stability(r: Comparison) -> Measured:
         parts.append((f"{name} RS mu {peak:.3f} < 1", fmt.holds(bool(row["robust_stability"]))))
         ours.append(f"{name} {peak:.3f}")
     verdict, reason = all_of(parts)
-    return "RS mu peak (common model): " + ", ".join(ours), verdict, reason
+    return (f"{RS_CERTIFICATE}: " + ", ".join(ours), verdict, reason)
