@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -85,19 +86,21 @@ class Manifest:
 NONFINITE = "nonfinite"
 
 
-def json_text(data: dict[str, Any], *, indent: int | None = 2) -> str:
+def json_text(data: dict[str, Any], *, indent: int | None = 2,
+              default: Callable[[Any], Any] | None = None) -> str:
     """JSON text of ``data`` that every reader parses: never ``NaN`` or ``Infinity``.
 
     A number that is not finite is written as ``null``, and named under the top-level key
     ``"nonfinite"`` with what it was: ``{"min_clearance_m": null, ..., "nonfinite":
     {"min_clearance_m": "Infinity"}}`` (a nested key as its dotted path, a list item as
-    ``key[i]``). numpy scalars and arrays become plain numbers and lists.
+    ``key[i]``). numpy scalars and arrays become plain numbers and lists; anything else JSON
+    cannot write goes to ``default``, as in :func:`json.dumps`.
     """
     flags: dict[str, str] = {}
     clean = _finite(data, "", flags)
     if flags:
         clean = {**clean, NONFINITE: flags}
-    return json.dumps(clean, indent=indent, allow_nan=False) + "\n"
+    return json.dumps(clean, indent=indent, allow_nan=False, default=default) + "\n"
 
 
 def _finite(value: Any, where: str, flags: dict[str, str]) -> Any:

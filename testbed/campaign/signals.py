@@ -17,6 +17,7 @@ moves themselves (microseconds) can mix them; every set therefore names its run
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import tempfile
@@ -103,11 +104,11 @@ def held() -> Iterator[None]:
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)
-        for s in dict.fromkeys(caught):
-            signal.raise_signal(s)  # to the handler that was in place
+        for signum in dict.fromkeys(caught):
+            signal.raise_signal(signum)  # to the handler that was in place
 
 
-def write_together(out: str | Path, writers: Mapping[str, Callable[[Path], None]],
+def write_together(out: str | Path, writers: Mapping[str, Callable[[Path], object]],
                    run_id: str) -> dict[str, Path]:
     """Write files ``writers`` (name -> ``write(path)``) into ``out`` as one set of ``run_id``.
 
@@ -116,7 +117,8 @@ def write_together(out: str | Path, writers: Mapping[str, Callable[[Path], None]
     out : str or Path
         The folder (created if missing). Files of other names in it are left alone.
     writers : mapping
-        Each file's name (a plain name, no folder) and the function that writes it to a path.
+        Each file's name (a plain name, no folder) and the function that writes it to a path
+        (what it returns is ignored).
     run_id : str
         The run the set belongs to; written to :data:`RUN_ID_FILE` last.
 
@@ -150,6 +152,20 @@ def write_together(out: str | Path, writers: Mapping[str, Callable[[Path], None]
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return {**{name: out / name for name in writers}, RUN_ID_FILE: out / RUN_ID_FILE}
+
+
+def run_id_line(run_id: str) -> str:
+    """The line by which a text file of a set names its run: ``Run id: `RUN_ID`.``."""
+    return f"Run id: `{run_id}`."
+
+
+def named_run(path: str | Path) -> str | None:
+    """The run id ``path`` names in its :func:`run_id_line`; None without one (or no file)."""
+    try:
+        match = re.search(r"Run id: `([0-9a-f]{12})`", Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None
+    return match.group(1) if match else None
 
 
 def read_run_id(out: str | Path) -> str | None:

@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 from pathlib import Path
 from typing import Any
 
 from testbed.campaign.manifest import json_text
 from testbed.campaign.pins import code_pin
-from testbed.campaign.signals import check_together, write_together
+from testbed.campaign.signals import check_together, named_run, run_id_line, write_together
 from testbed.study.falsify.figure import convergence_figure
 from testbed.study.falsify.search import OBJECTIVES, FalsifyResult
 from testbed.study.falsify.space import check_replayable, scenario_toml
@@ -93,7 +92,7 @@ def write_falsify(result: FalsifyResult, out: str | Path) -> dict[str, Any]:
     text = scenario_toml(result.worst_scenario, [
         f"Worst case of {result.controller} found by falsification ({result.optimizer}, seed "
         f"{result.seed}, {len(result.search)} simulations): {data['metric']} = "
-        f"{result.replay_objective!r}", f"Replay: {data['replay_command']}", f"Run id: {rid}"])
+        f"{result.replay_objective!r}", f"Replay: {data['replay_command']}", run_id_line(rid)])
     check_replayable(result.worst_scenario, text)
     body = json_text(data, indent=1)  # non-finite numbers as null, named under "nonfinite"
     write_together(out, {
@@ -101,7 +100,7 @@ def write_falsify(result: FalsifyResult, out: str | Path) -> dict[str, Any]:
         FALSIFY_JSON: lambda p: p.write_text(body, encoding="utf-8"),
         TRACE_CSV: lambda p: write_trace_csv(data, p),
         CONVERGENCE_PNG: lambda p: convergence_figure(data, p),
-        FALSIFY_MD: lambda p: p.write_text(markdown(data) + f"\nRun id: `{rid}`.\n",
+        FALSIFY_MD: lambda p: p.write_text(f"{markdown(data)}\n{run_id_line(rid)}\n",
                                            encoding="utf-8"),
     }, rid)
     return data
@@ -110,14 +109,9 @@ def write_falsify(result: FalsifyResult, out: str | Path) -> dict[str, Any]:
 def _read_one(folder: Path) -> dict[str, Any]:
     """One stored search, refused if its files are not one complete set."""
     data: dict[str, Any] = json.loads((folder / FALSIFY_JSON).read_text(encoding="utf-8"))
-    rid = data.get("run_id")
-
-    def named(name: str) -> str | None:
-        match = re.search(r"Run id: `?([0-9a-f]{12})", (folder / name).read_text("utf-8"))
-        return match.group(1) if match else None
-
-    check_together(folder, {FALSIFY_JSON: rid, WORST_TOML: named(WORST_TOML),
-                            FALSIFY_MD: named(FALSIFY_MD)})
+    check_together(folder, {FALSIFY_JSON: data.get("run_id"),
+                            WORST_TOML: named_run(folder / WORST_TOML),
+                            FALSIFY_MD: named_run(folder / FALSIFY_MD)})
     return data
 
 

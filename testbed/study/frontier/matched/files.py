@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 from pathlib import Path
 from typing import Any
 
 from testbed.campaign.manifest import json_text
-from testbed.campaign.signals import check_together, write_together
+from testbed.campaign.signals import check_together, named_run, run_id_line, write_together
 from testbed.errors import TestbedError
 from testbed.scenarios import Scenario
 from testbed.study import fmt
@@ -37,8 +36,8 @@ def run_id(data: dict[str, Any]) -> str:
 def write(data: dict[str, Any], out: str | Path) -> dict[str, Path]:
     """Write the study's files into ``out`` (created) as one set; their paths by name."""
     data = {**data, "run_id": run_id(data)}
-    text = json_text(json.loads(json.dumps(data, default=fmt.jsonable)))  # NaN, inf: null
-    md = markdown(data) + f"\n\nRun id: `{data['run_id']}`.\n"
+    text = json_text(data, default=fmt.jsonable)  # NaN, inf: null, named under "nonfinite"
+    md = f"{markdown(data)}\n\n{run_id_line(data['run_id'])}\n"
     paths = write_together(out, {
         "matched.json": lambda p: p.write_text(text, encoding="utf-8"),
         "matched.md": lambda p: p.write_text(md, encoding="utf-8"),
@@ -66,10 +65,8 @@ def read(out: str | Path, scenario: Scenario | None = None) -> dict[str, Any]:
                            "testbed matched --out DIR` first") from None
     if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
         raise TestbedError(f"{path}: not a matched.json (no rows)")
-    md = path.with_name("matched.md")
-    named = re.search(r"Run id: `([0-9a-f]{12})`", md.read_text("utf-8")) if md.is_file() else None
     check_together(path.parent, {"matched.json": data.get("run_id"),
-                                 "matched.md": named.group(1) if named else None})
+                                 "matched.md": named_run(path.with_name("matched.md"))})
     if scenario is not None and data.get("scenario") != json.loads(
             json.dumps(scenario.to_dict(), default=fmt.jsonable)):
         raise TestbedError(f"{path}: run on scenario {data.get('scenario', {}).get('name')!r}, "
