@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.cli.arguments import (
+    controllers_option,
     examples,
     positive_int,
     probability,
@@ -43,8 +44,8 @@ def add_command(subparsers: Any) -> None:
                         "0.01 --out out/matched_1e-2",
                         "compare --scenario paper --matched out/matched"))
     scenario_options(ma)
-    ma.add_argument("--controllers", default=",".join(MATCHED_DESIGNS),
-                    help="comma-separated safety-aware designs (default: the decisive set)")
+    controllers_option(ma, "comma-separated safety-aware designs (default: the decisive set)",
+                       default=",".join(MATCHED_DESIGNS))
     ma.add_argument("--level", type=probability, default=P_STAR,
                     help=f"the violation level p* (default {P_STAR:g})")
     ma.add_argument("--confidence", type=probability, default=d.confidence,

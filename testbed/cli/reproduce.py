@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.cli.arguments import (
+    controllers_option,
     examples,
     parse_size,
     positive_float,
@@ -59,9 +60,8 @@ def add_command(subparsers: Any) -> None:
     p.add_argument("--size", type=parse_size, default=None, metavar="WxH",
                    help="video panel size [px] (default 640x480, quick 160x120)")
     p.add_argument("--seed", type=int, default=0, help="run and campaign seed (default 0)")
-    p.add_argument("--controllers", default=None,
-                   help="comma-separated names (default: the study's, "
-                   "testbed.study.compare.study.STUDY_CONTROLLERS)")
+    controllers_option(p, "comma-separated names (default: the study's, "
+                       "testbed.study.compare.study.STUDY_CONTROLLERS)")
     p.add_argument("--workers", type=positive_int, default=None,
                    help="Monte Carlo process-pool size (>= 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress output")

@@ -6,7 +6,13 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from testbed.cli.arguments import examples, resolve, scenario_options, seed_int
+from testbed.cli.arguments import (
+    controllers_option,
+    examples,
+    resolve,
+    scenario_options,
+    seed_int,
+)
 from testbed.study.regimes.sweep import FOREIGN_NOTE
 
 
@@ -34,9 +40,8 @@ def add_command(subparsers: Any) -> None:
     sw.add_argument("--axis", default=None, metavar="KEY=V1,V2,...",
                     help="one --set key and its values on --scenario (e.g. "
                     "actuation.kv_scale=1,0.3,0.1,0.03)")
-    sw.add_argument("--controllers", default=None,
-                    help="comma-separated names (default ctc,mpc,hinf,mu,mu_cbf,dsa_mu,"
-                    "dsa_mu_task)")
+    controllers_option(sw, "comma-separated names (default ctc,mpc,hinf,mu,mu_cbf,dsa_mu,"
+                       "dsa_mu_task)")
     sw.add_argument("--runs", type=_count, default=8,
                     help="random interior mass/inertia samples besides the 8 corners (default 8)")
     sw.add_argument("--seed", type=seed_int, default=0, help="noise seed (default 0)")
