@@ -234,10 +234,10 @@ class Arm3ObstacleEnv(gymnasium.Env[dict[str, Any], Array]):
                 failure = f"{VIOLATION}: h = {h:.4g} m < 0 at t = {t:.3f} s" + (
                     f", {COLLISION}: clearance = {clearance:.4g} m < 0" if info[COLLISION] else "")
             info["failure"] = failure
-            metrics = self.result().metrics  # label "gymnasium": the actions came from outside
+            result = self.result()  # label "gymnasium": the actions came from outside
             # a terminated episode ends in a state the log does not hold: judged too
-            info["metrics"] = (with_final_state(metrics, t, h, clearance) if terminated
-                               else metrics)
+            info["metrics"] = (with_final_state(result.metrics, result.log, t, h, clearance)
+                               if terminated else result.metrics)
             self._over = True  # a violation ends the episode while the loop could go on
         return self._observation(meas, k), float(reward), terminated, truncated, info
 

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from testbed.arm.types import Array
+from testbed.runner.log import RunLog
 
 #: The words of the vocabulary, as every table and message writes them.
 VIOLATION, COLLISION, MARGIN = "violation", "collision", "margin"
@@ -55,22 +56,14 @@ def safety_metrics(t: Array, h: Array, clearance: Array) -> dict[str, Any]:
             "collision": bool(np.any(collided(clearance)))}
 
 
-def with_final_state(metrics: dict[str, Any], t: float, h: float,
+def with_final_state(metrics: dict[str, Any], log: RunLog, t: float, h: float,
                      clearance: float) -> dict[str, Any]:
-    """``metrics`` with one more state judged: the state at time ``t`` [s] a step ended in.
+    """``metrics`` of ``log`` with one more state judged: the state at ``t`` [s] a step ended in.
 
     The log holds the states at which commands were applied; an episode of the Gymnasium env
-    also ends in the state its last action led to, and judging it here keeps the env's
-    termination and its metrics in one vocabulary.
+    also ends in the state its last action led to. Its safety keys are :func:`safety_metrics`
+    of the log's steps and that state, so the env's termination and its metrics are judged by
+    one rule.
     """
-    if metrics.get("min_h_m") is None:
-        return {**metrics, **safety_metrics(np.array([t]), np.array([h]), np.array([clearance]))}
-    out = dict(metrics)
-    if h < out["min_h_m"]:
-        out["min_h_m"], out["min_h_t_s"] = float(h), float(t)
-    if violated(h) and out["violation_t_s"] is None:
-        out["violation_t_s"] = float(t)
-    out["safety_violation"] = bool(out["safety_violation"] or violated(h))
-    out["min_clearance_m"] = min(float(out["min_clearance_m"]), float(clearance))
-    out["collision"] = bool(out["collision"] or collided(clearance))
-    return out
+    return {**metrics, **safety_metrics(np.append(log.t, t), np.append(log.h, h),
+                                        np.append(log.clearance, clearance))}
