@@ -163,7 +163,7 @@ class Physics:
     substeps: int = 2
 
     def __post_init__(self) -> None:
-        value = self.substeps
+        value: Any = self.substeps  # as read: a file may hold 2.0
         if isinstance(value, float) and value.is_integer():
             value = int(value)  # a TOML or JSON writer's 2.0
         if (isinstance(value, bool) or not isinstance(value, int | np.integer)
